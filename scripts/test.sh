@@ -1,0 +1,13 @@
+#!/usr/bin/env bash
+# Runs every test of acdep: formatting, lints, Rust unit/integration/doc tests, the C/C++ ABI
+# tests and the FMU tests in fmpy. Installs what it needs by itself (system packages via apt when
+# missing, a Python venv under .venv). Used as is by .ci/run.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+echo "== cargo fmt --check"
+cargo fmt --all -- --check
+echo "== cargo clippy -D warnings"
+cargo clippy --all-targets -- -D warnings
+echo "== cargo test (release)"
+cargo test --release

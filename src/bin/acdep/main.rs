@@ -1,0 +1,19 @@
+//! `acdep`: command-line entry to the kernel.
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    if let Err(message) = run(&args) {
+        eprintln!("acdep: {message}");
+        std::process::exit(1);
+    }
+}
+
+fn run(args: &[String]) -> Result<(), String> {
+    match args.first().map(String::as_str) {
+        Some("--version") => {
+            println!("acdep {}", acdep::VERSION);
+            Ok(())
+        }
+        _ => Err("usage: acdep <forces|resistance|run|fmu> [CASE.toml] [options]".into()),
+    }
+}

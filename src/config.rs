@@ -1,0 +1,643 @@
+//! Case configuration: the one place where SI input is read, checked and turned into the
+//! nondimensional numbers that the solvers use.
+//!
+//! A case is written as TOML (see `examples/cases/two_particles.toml` and the README) and read into
+//! [`CaseConfig`], a plain serde structure in SI units. [`Case::new`] validates it once and derives
+//! the [`Scales`] and the grid size; every solver takes a `&Case` and never re-checks its input.
+//!
+//! Nondimensionalisation (see `docs/method.md`): lengths in units of the smallest particle radius
+//! `a`, potentials in `E_ref a`, permittivities in `eps_f = eps0 eps_r,f`, forces per unit length
+//! in `eps_f E_ref^2 a`, torques per unit length in `eps_f E_ref^2 a^2`, velocities in
+//! `eps_f E_ref^2 a / mu`, times in `mu / (eps_f E_ref^2)`. `E_ref` is the case file's field
+//! amplitude (1 V/m when that is zero), fixed for the life of a simulation even when the amplitude
+//! changes later; the electric solution is linear in the amplitude, so forces are scaled by
+//! `(E0/E_ref)^2` rather than recomputed.
+
+use crate::error::{Error, Result};
+use serde::{Deserialize, Serialize};
+
+/// Vacuum permittivity (F/m), CODATA 2018.
+pub const VACUUM_PERMITTIVITY: f64 = 8.8541878128e-12;
+
+/// Smallest particle radius accepted, in grid cells: below this the interface is not resolved.
+pub const MIN_CELLS_PER_RADIUS: f64 = 4.0;
+
+/// Largest grid accepted (cells). About 2 GiB of solver workspace at ~250 bytes per cell.
+pub const MAX_CELLS: usize = 8 * 1024 * 1024;
+
+/// A case as written in a TOML file, SI units. Build one in code or with [`CaseConfig::from_toml_str`],
+/// then validate it with [`Case::new`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CaseConfig {
+    /// The rectangular box and its grid.
+    pub domain: DomainConfig,
+    /// The suspending fluid.
+    pub fluid: FluidConfig,
+    /// The applied AC field at the start of the run.
+    pub field: FieldConfig,
+    /// The particles (at least one).
+    pub particles: Vec<ParticleConfig>,
+    /// Physical model options.
+    #[serde(default)]
+    pub model: ModelConfig,
+    /// Run length and output, for `acdep run`.
+    #[serde(default)]
+    pub run: RunConfig,
+    /// Solver tolerances and step control.
+    #[serde(default)]
+    pub solver: SolverConfig,
+}
+
+/// Domain `[-W/2, W/2] x [-H/2, H/2]`; electrodes at `y = +-H/2`, insulating walls at `x = +-W/2`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DomainConfig {
+    /// Width W (m), along x.
+    pub width: f64,
+    /// Height H (m), along y, the field direction.
+    pub height: f64,
+    /// Grid spacing as a fraction of the smallest radius: h = a_min / cells_per_radius.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cells_per_radius: Option<f64>,
+    /// Number of cells along x (instead of `cells_per_radius`, together with `ny`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub nx: Option<usize>,
+    /// Number of cells along y.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ny: Option<usize>,
+}
+
+/// The suspending fluid.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FluidConfig {
+    /// Relative permittivity (-).
+    pub relative_permittivity: f64,
+    /// Electric conductivity (S/m).
+    pub conductivity: f64,
+    /// Dynamic viscosity (Pa s).
+    pub viscosity: f64,
+}
+
+/// The applied field: peak amplitude and frequency.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FieldConfig {
+    /// Peak amplitude E0 (V/m) of the applied uniform field, along y.
+    pub amplitude: f64,
+    /// Frequency f (Hz), omega = 2 pi f.
+    pub frequency: f64,
+}
+
+/// One rigid circular particle.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ParticleConfig {
+    /// Centre x (m).
+    pub x: f64,
+    /// Centre y (m).
+    pub y: f64,
+    /// Radius (m).
+    pub radius: f64,
+    /// Relative permittivity (-).
+    pub relative_permittivity: f64,
+    /// Electric conductivity (S/m).
+    pub conductivity: f64,
+    /// Initial orientation (rad), counter-clockwise.
+    #[serde(default)]
+    pub angle: f64,
+}
+
+/// Which models compute the forces and the mobility.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Fidelity {
+    /// The paper's method: sharp-interface electric solve, Maxwell stress, immersed-boundary Stokes.
+    #[default]
+    Dns,
+    /// Point-dipole DEP forces and isolated-particle Stokes drag, no hydrodynamic interaction.
+    Dipole,
+}
+
+/// Physical model options.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelConfig {
+    /// `"dns"` (default) or `"dipole"`.
+    #[serde(default)]
+    pub fidelity: Fidelity,
+}
+
+/// Run length and output of `acdep run`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunConfig {
+    /// Simulated time (s).
+    #[serde(default = "default_duration")]
+    pub duration: f64,
+    /// Interval between trajectory rows (s).
+    #[serde(default = "default_output_interval")]
+    pub output_interval: f64,
+}
+
+fn default_duration() -> f64 {
+    0.5
+}
+fn default_output_interval() -> f64 {
+    5e-3
+}
+
+impl Default for RunConfig {
+    fn default() -> Self {
+        RunConfig {
+            duration: default_duration(),
+            output_interval: default_output_interval(),
+        }
+    }
+}
+
+/// Solver tolerances and time-step control. All optional.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SolverConfig {
+    /// Relative residual at which the electric solve stops.
+    #[serde(default = "default_tolerance")]
+    pub electric_tolerance: f64,
+    /// Relative residual at which the Stokes solve stops.
+    #[serde(default = "default_tolerance")]
+    pub stokes_tolerance: f64,
+    /// Iteration cap of either solver.
+    #[serde(default = "default_max_iterations")]
+    pub max_iterations: usize,
+    /// Largest displacement of any particle in one internal step, in grid spacings.
+    #[serde(default = "default_max_displacement")]
+    pub max_displacement_cells: f64,
+    /// Largest displacement in one internal step as a fraction of that particle's smallest gap.
+    #[serde(default = "default_max_gap_fraction")]
+    pub max_gap_fraction: f64,
+    /// Largest internal step (s); none by default.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_step: Option<f64>,
+}
+
+fn default_tolerance() -> f64 {
+    1e-8
+}
+fn default_max_iterations() -> usize {
+    500
+}
+fn default_max_displacement() -> f64 {
+    0.1
+}
+fn default_max_gap_fraction() -> f64 {
+    0.2
+}
+
+impl Default for SolverConfig {
+    fn default() -> Self {
+        SolverConfig {
+            electric_tolerance: default_tolerance(),
+            stokes_tolerance: default_tolerance(),
+            max_iterations: default_max_iterations(),
+            max_displacement_cells: default_max_displacement(),
+            max_gap_fraction: default_max_gap_fraction(),
+            max_step: None,
+        }
+    }
+}
+
+/// The built-in default case (also `examples/cases/two_particles.toml`): a dissimilar pair of
+/// 5 um polystyrene-like particles in water, 15 um apart at 45 degrees to the field.
+pub const DEFAULT_CASE_TOML: &str = include_str!("../examples/cases/two_particles.toml");
+
+impl CaseConfig {
+    /// Parses a TOML case. Unknown keys are rejected (they are nearly always typos). The result is
+    /// not yet validated: pass it to [`Case::new`].
+    pub fn from_toml_str(text: &str) -> Result<Self> {
+        toml::from_str(text).map_err(|e| Error::config("", e.to_string().trim_end().to_string()))
+    }
+
+    /// Reads and parses a TOML case file.
+    pub fn from_file(path: impl AsRef<std::path::Path>) -> Result<Self> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| Error::Io(format!("cannot read case file {}: {e}", path.display())))?;
+        Self::from_toml_str(&text)
+    }
+
+    /// The built-in default two-particle case.
+    pub fn default_case() -> Self {
+        Self::from_toml_str(DEFAULT_CASE_TOML).expect("the built-in default case parses")
+    }
+
+    /// Writes the case as TOML.
+    pub fn to_toml_string(&self) -> String {
+        toml::to_string(self).expect("a case config always serialises")
+    }
+}
+
+/// Characteristic scales that make the internal problem nondimensional (module docs).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Scales {
+    /// Length scale a (m): the smallest particle radius.
+    pub length: f64,
+    /// Fluid permittivity eps_f = eps0 eps_r,f (F/m).
+    pub permittivity: f64,
+    /// Reference field amplitude E_ref (V/m).
+    pub field: f64,
+    /// Fluid viscosity mu (Pa s).
+    pub viscosity: f64,
+}
+
+impl Scales {
+    /// Force per unit length scale eps_f E_ref^2 a (N/m).
+    pub fn force(&self) -> f64 {
+        self.permittivity * self.field * self.field * self.length
+    }
+    /// Torque per unit length scale eps_f E_ref^2 a^2 (N).
+    pub fn torque(&self) -> f64 {
+        self.force() * self.length
+    }
+    /// Velocity scale eps_f E_ref^2 a / mu (m/s).
+    pub fn velocity(&self) -> f64 {
+        self.force() / self.viscosity
+    }
+    /// Time scale mu / (eps_f E_ref^2) (s).
+    pub fn time(&self) -> f64 {
+        self.length / self.velocity()
+    }
+}
+
+/// A validated case: the configuration, its scales and its grid size. Construct with [`Case::new`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Case {
+    config: CaseConfig,
+    scales: Scales,
+    nx: usize,
+    ny: usize,
+}
+
+fn positive(key: &str, value: f64, unit: &str) -> Result<()> {
+    if value.is_finite() && value > 0.0 {
+        Ok(())
+    } else {
+        Err(Error::config(
+            key,
+            format!("{value} is not accepted: must be a finite number > 0 ({unit})"),
+        ))
+    }
+}
+
+fn non_negative(key: &str, value: f64, unit: &str) -> Result<()> {
+    if value.is_finite() && value >= 0.0 {
+        Ok(())
+    } else {
+        Err(Error::config(
+            key,
+            format!("{value} is not accepted: must be a finite number >= 0 ({unit})"),
+        ))
+    }
+}
+
+fn finite(key: &str, value: f64, unit: &str) -> Result<()> {
+    if value.is_finite() {
+        Ok(())
+    } else {
+        Err(Error::config(
+            key,
+            format!("{value} is not accepted: must be finite ({unit})"),
+        ))
+    }
+}
+
+/// Checks a field amplitude and frequency (used at start-up and whenever the field changes).
+pub fn validate_field(field: &FieldConfig) -> Result<()> {
+    non_negative("field.amplitude", field.amplitude, "V/m, peak")?;
+    positive("field.frequency", field.frequency, "Hz")
+}
+
+impl Case {
+    /// Validates a configuration once: every value in range, particles inside the box and apart,
+    /// the grid resolving every particle with at least [`MIN_CELLS_PER_RADIUS`] cells and fitting
+    /// in [`MAX_CELLS`].
+    pub fn new(config: CaseConfig) -> Result<Self> {
+        let d = &config.domain;
+        positive("domain.width", d.width, "m")?;
+        positive("domain.height", d.height, "m")?;
+        let f = &config.fluid;
+        positive(
+            "fluid.relative_permittivity",
+            f.relative_permittivity,
+            "dimensionless",
+        )?;
+        non_negative("fluid.conductivity", f.conductivity, "S/m")?;
+        positive("fluid.viscosity", f.viscosity, "Pa s")?;
+        validate_field(&config.field)?;
+        if config.particles.is_empty() {
+            return Err(Error::config(
+                "particles",
+                "at least one [[particles]] entry is required",
+            ));
+        }
+        for (n, p) in config.particles.iter().enumerate() {
+            let key = |k: &str| format!("particles[{n}].{k}");
+            finite(&key("x"), p.x, "m")?;
+            finite(&key("y"), p.y, "m")?;
+            positive(&key("radius"), p.radius, "m")?;
+            positive(
+                &key("relative_permittivity"),
+                p.relative_permittivity,
+                "dimensionless",
+            )?;
+            non_negative(&key("conductivity"), p.conductivity, "S/m")?;
+            finite(&key("angle"), p.angle, "rad")?;
+            let (hw, hh) = (0.5 * d.width, 0.5 * d.height);
+            if p.x.abs() + p.radius >= hw || p.y.abs() + p.radius >= hh {
+                return Err(Error::config(
+                    key("x"),
+                    format!(
+                        "particle {n} at ({:e}, {:e}) m with radius {:e} m touches or crosses a wall: \
+                         the particle must lie inside [-{hw:e}, {hw:e}] x [-{hh:e}, {hh:e}] m",
+                        p.x, p.y, p.radius
+                    ),
+                ));
+            }
+            for (m, q) in config.particles.iter().enumerate().take(n) {
+                let dist = ((p.x - q.x).powi(2) + (p.y - q.y).powi(2)).sqrt();
+                if dist <= p.radius + q.radius {
+                    return Err(Error::config(
+                        key("x"),
+                        format!(
+                            "particles {m} and {n} overlap: centre distance {dist:e} m must exceed \
+                             the sum of radii {:e} m",
+                            p.radius + q.radius
+                        ),
+                    ));
+                }
+            }
+        }
+        let s = &config.solver;
+        positive(
+            "solver.electric_tolerance",
+            s.electric_tolerance,
+            "relative residual",
+        )?;
+        positive(
+            "solver.stokes_tolerance",
+            s.stokes_tolerance,
+            "relative residual",
+        )?;
+        if s.max_iterations == 0 {
+            return Err(Error::config(
+                "solver.max_iterations",
+                "0 is not accepted: must be >= 1",
+            ));
+        }
+        positive(
+            "solver.max_displacement_cells",
+            s.max_displacement_cells,
+            "grid spacings",
+        )?;
+        positive(
+            "solver.max_gap_fraction",
+            s.max_gap_fraction,
+            "fraction of the gap",
+        )?;
+        if s.max_gap_fraction >= 1.0 {
+            return Err(Error::config(
+                "solver.max_gap_fraction",
+                format!("{} is not accepted: must lie in (0, 1)", s.max_gap_fraction),
+            ));
+        }
+        if let Some(dt) = s.max_step {
+            positive("solver.max_step", dt, "s")?;
+        }
+        positive("run.duration", config.run.duration, "s")?;
+        positive("run.output_interval", config.run.output_interval, "s")?;
+
+        let a_min = config
+            .particles
+            .iter()
+            .map(|p| p.radius)
+            .fold(f64::INFINITY, f64::min);
+        let (nx, ny) = grid_size(d, a_min)?;
+        let scales = Scales {
+            length: a_min,
+            permittivity: VACUUM_PERMITTIVITY * f.relative_permittivity,
+            field: if config.field.amplitude > 0.0 {
+                config.field.amplitude
+            } else {
+                1.0
+            },
+            viscosity: f.viscosity,
+        };
+        Ok(Case {
+            config,
+            scales,
+            nx,
+            ny,
+        })
+    }
+
+    /// Parses and validates a TOML case.
+    pub fn from_toml_str(text: &str) -> Result<Self> {
+        Self::new(CaseConfig::from_toml_str(text)?)
+    }
+
+    /// The built-in default case, validated.
+    pub fn default_case() -> Self {
+        Self::new(CaseConfig::default_case()).expect("the built-in default case is valid")
+    }
+
+    /// The configuration as given (SI).
+    pub fn config(&self) -> &CaseConfig {
+        &self.config
+    }
+
+    /// The nondimensionalisation scales.
+    pub fn scales(&self) -> &Scales {
+        &self.scales
+    }
+
+    /// Grid size (cells along x, along y).
+    pub fn grid_cells(&self) -> (usize, usize) {
+        (self.nx, self.ny)
+    }
+
+    /// Square cell size h (m).
+    pub fn cell_size(&self) -> f64 {
+        self.config.domain.width / self.nx as f64
+    }
+
+    /// The uniform grid of this case, in nondimensional units (lengths over `scales().length`).
+    pub fn grid(&self) -> crate::grid::Grid {
+        let a = self.scales.length;
+        crate::grid::Grid::centered(
+            self.nx,
+            self.ny,
+            self.config.domain.width / a,
+            self.config.domain.height / a,
+        )
+    }
+}
+
+/// Square cells: `h = W/nx = H/ny`. Either `cells_per_radius` or both `nx` and `ny` are given.
+fn grid_size(d: &DomainConfig, a_min: f64) -> Result<(usize, usize)> {
+    let (nx, ny) = match (d.cells_per_radius, d.nx, d.ny) {
+        (Some(_), Some(_), _) | (Some(_), _, Some(_)) => {
+            return Err(Error::config(
+                "domain.cells_per_radius",
+                "give either cells_per_radius or nx and ny, not both",
+            ))
+        }
+        (Some(cpr), None, None) => {
+            positive("domain.cells_per_radius", cpr, "cells")?;
+            let h = a_min / cpr;
+            let nx = (d.width / h).round();
+            let ny = (d.height / h).round();
+            if nx * ny > MAX_CELLS as f64 {
+                return Err(Error::config(
+                    "domain.cells_per_radius",
+                    format!(
+                        "{cpr} cells per radius gives {nx} x {ny} cells, more than the {MAX_CELLS} \
+                         cells that fit in memory: reduce cells_per_radius or the domain"
+                    ),
+                ));
+            }
+            (nx.max(1.0) as usize, ny.max(1.0) as usize)
+        }
+        (None, Some(nx), Some(ny)) => {
+            if nx < 2 || ny < 2 {
+                return Err(Error::config(
+                    "domain.nx",
+                    format!("{nx} x {ny} cells is not accepted: need at least 2 x 2"),
+                ));
+            }
+            (nx, ny)
+        }
+        (None, _, _) => return Err(Error::config(
+            "domain.cells_per_radius",
+            "missing: give cells_per_radius (cells per smallest radius, e.g. 16) or both nx and ny",
+        )),
+    };
+    if nx.saturating_mul(ny) > MAX_CELLS {
+        return Err(Error::config(
+            "domain.nx",
+            format!("{nx} x {ny} cells exceeds the {MAX_CELLS} cells that fit in memory"),
+        ));
+    }
+    let (hx, hy) = (d.width / nx as f64, d.height / ny as f64);
+    if ((hx - hy) / hx).abs() > 1e-6 {
+        return Err(Error::config(
+            "domain",
+            format!(
+                "cells must be square: width/nx = {hx:e} m but height/ny = {hy:e} m; choose a width \
+                 and height that are whole multiples of the cell size, or give nx and ny"
+            ),
+        ));
+    }
+    let cells_per_radius = a_min / hx;
+    if cells_per_radius < MIN_CELLS_PER_RADIUS {
+        return Err(Error::config(
+            "domain.cells_per_radius",
+            format!(
+                "the smallest particle (radius {a_min:e} m) spans {cells_per_radius:.2} cells: at \
+                 least {MIN_CELLS_PER_RADIUS} cells per radius are needed"
+            ),
+        ));
+    }
+    Ok((nx, ny))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_case_is_valid_and_has_square_cells() {
+        let case = Case::default_case();
+        let (nx, ny) = case.grid_cells();
+        assert_eq!(case.config().particles.len(), 2);
+        assert!(
+            (case.config().domain.width / nx as f64 - case.config().domain.height / ny as f64)
+                .abs()
+                < 1e-18
+        );
+        assert!(case.cell_size() * MIN_CELLS_PER_RADIUS <= 5e-6);
+    }
+
+    fn with(edit: impl Fn(&mut CaseConfig)) -> Result<Case> {
+        let mut c = CaseConfig::default_case();
+        edit(&mut c);
+        Case::new(c)
+    }
+
+    fn key_of(r: Result<Case>) -> String {
+        match r {
+            Err(Error::Config { key, .. }) => key,
+            other => panic!("expected a config error, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn bad_values_name_their_key() {
+        assert_eq!(
+            key_of(with(|c| c.particles[1].radius = -1e-6)),
+            "particles[1].radius"
+        );
+        assert_eq!(
+            key_of(with(|c| c.fluid.conductivity = -1.0)),
+            "fluid.conductivity"
+        );
+        assert_eq!(key_of(with(|c| c.field.frequency = 0.0)), "field.frequency");
+        assert_eq!(
+            key_of(with(|c| c.field.amplitude = f64::NAN)),
+            "field.amplitude"
+        );
+        assert_eq!(
+            key_of(with(|c| {
+                c.particles[1].x = c.particles[0].x + 1e-6;
+                c.particles[1].y = c.particles[0].y;
+            })),
+            "particles[1].x"
+        );
+        assert_eq!(
+            key_of(with(|c| c.particles[0].x = -0.5 * c.domain.width + 1e-6)),
+            "particles[0].x"
+        );
+        assert_eq!(
+            key_of(with(|c| c.domain.cells_per_radius = Some(3.0))),
+            "domain.cells_per_radius"
+        );
+        assert_eq!(
+            key_of(with(|c| c.domain.cells_per_radius = Some(4000.0))),
+            "domain.cells_per_radius"
+        );
+    }
+
+    #[test]
+    fn unknown_and_missing_keys_are_reported() {
+        let text = DEFAULT_CASE_TOML.replace("viscosity", "viscosityy");
+        let e = Case::from_toml_str(&text).unwrap_err().to_string();
+        assert!(e.contains("viscosity"), "{e}");
+        let text = DEFAULT_CASE_TOML.replace("width", "#width");
+        let e = Case::from_toml_str(&text).unwrap_err().to_string();
+        assert!(e.contains("width"), "{e}");
+    }
+
+    #[test]
+    fn scales_are_consistent() {
+        let case = Case::default_case();
+        let s = case.scales();
+        assert!((s.time() * s.velocity() - s.length).abs() < 1e-12 * s.length);
+        assert!((s.permittivity - 78.0 * VACUUM_PERMITTIVITY).abs() < 1e-24);
+    }
+
+    #[test]
+    fn toml_round_trip() {
+        let c = CaseConfig::default_case();
+        let again = CaseConfig::from_toml_str(&c.to_toml_string()).unwrap();
+        assert_eq!(c, again);
+    }
+}

@@ -1,0 +1,1 @@
+//! Particle state and short-range contact forces.

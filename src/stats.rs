@@ -1,0 +1,10 @@
+//! Solver statistics returned by every phase of a step.
+
+/// What an iterative solve did.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SolveStats {
+    /// Iterations (or V-cycles) taken; 0 when the previous solution was reused.
+    pub iterations: usize,
+    /// Final residual norm over the right-hand-side norm.
+    pub relative_residual: f64,
+}

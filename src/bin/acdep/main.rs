@@ -1,5 +1,7 @@
 //! `acdep`: command-line entry to the kernel.
 
+mod resistance;
+
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     if let Err(message) = run(&args) {
@@ -14,6 +16,8 @@ fn run(args: &[String]) -> Result<(), String> {
             println!("acdep {}", acdep::VERSION);
             Ok(())
         }
+        Some("resistance") => resistance::run(&args[1..]),
+        Some("flow") => resistance::run_flow(&args[1..]),
         _ => Err("usage: acdep <forces|resistance|run|fmu> [CASE.toml] [options]".into()),
     }
 }

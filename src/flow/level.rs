@@ -1,0 +1,633 @@
+//! One level of the multigrid hierarchy: the immersed-boundary classification of the MAC unknowns
+//! on that level's grid, the scaled Stokes operator, the Vanka box smoother and the transfers to
+//! the next coarser level.
+//!
+//! Unknown vector layout on every level: `[u | v | q]` with `u` on the `(nx+1) x ny` vertical
+//! faces (index `j (nx+1) + i`), `v` on the `nx x (ny+1)` horizontal faces (index `j nx + i`) and
+//! the scaled pressure `q = p h / mu` at cell centres (index `j nx + i`); see `docs/flow.md`.
+//!
+//! Scaled equations (multiplied by `h^2 / mu` and `h` respectively, so that every coefficient is
+//! O(1) on every level):
+//! * free velocity node `P`: `sum_{fluid nb} u_nb - d_P u_P - (q_E - q_W) = -sum_{cut} U_b / theta`
+//!   with `d_P = (number of fluid neighbours) + sum_{cut links} 1/theta`          (eq. F1)
+//! * active cell `c`: `u_e - u_w + v_n - v_s = -(fluxes of the fixed faces)`     (eq. F2)
+//! * fixed node or inactive cell: identity row, value 0 (the data live in the right-hand side).
+
+use crate::geometry::Circle;
+use crate::grid::Grid;
+use nalgebra::Vector2;
+
+/// Bit flags of a velocity node.
+pub(crate) const FREE: u8 = 1;
+pub(crate) const NB_E: u8 = 2;
+pub(crate) const NB_W: u8 = 4;
+pub(crate) const NB_N: u8 = 8;
+pub(crate) const NB_S: u8 = 16;
+
+/// Smallest crossing fraction used in a cut link: a surface closer than `THETA_MIN h` to a node is
+/// treated as `THETA_MIN h` away (a shift of at most 1e-3 h), which bounds `1/theta`.
+pub(crate) const THETA_MIN: f64 = 1e-3;
+
+/// An immersed boundary as seen by the classification: a circle that is solid inside (a particle)
+/// or solid outside (a fixed container).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Body {
+    pub circle: Circle,
+    pub solid_inside: bool,
+}
+
+impl Body {
+    #[inline]
+    pub fn is_solid(&self, p: Vector2<f64>) -> bool {
+        self.circle.contains(p) == self.solid_inside
+    }
+}
+
+/// Owner of a node: `FREE_OWNER` for fluid, `WALL` for a box wall, otherwise a body index.
+pub(crate) const FREE_OWNER: u32 = u32::MAX;
+pub(crate) const WALL: u32 = u32::MAX - 1;
+
+/// A link from a free velocity node to a node inside a body, cut by the body's surface.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct CutLink {
+    /// Index of the free node in the level vector.
+    pub row: usize,
+    /// Velocity component of the node: 0 = u, 1 = v.
+    pub comp: u8,
+    /// `1 / theta`, `theta h` the distance from the node to the exact crossing point.
+    pub inv_theta: f64,
+    /// The exact crossing point on the surface.
+    pub point: Vector2<f64>,
+    /// Body index.
+    pub owner: u32,
+}
+
+/// A fixed (inside-a-body) face of an active cell: its rigid velocity enters that cell's
+/// continuity equation as data.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct SolidFace {
+    /// Index of the cell's `q` in the level vector.
+    pub cell: usize,
+    /// +1 for the east / north face of the cell, -1 for the west / south face.
+    pub sign: f64,
+    /// 0 = u face, 1 = v face.
+    pub comp: u8,
+    /// Face position.
+    pub point: Vector2<f64>,
+    /// Body index.
+    pub owner: u32,
+}
+
+pub(crate) struct Level {
+    pub grid: Grid,
+    pub nx: usize,
+    pub ny: usize,
+    pub nu: usize,
+    pub nv: usize,
+    pub n: usize,
+    pub flags: Vec<u8>,
+    pub diag: Vec<f64>,
+    pub active: Vec<bool>,
+    /// Owner of every velocity node (`u` then `v`).
+    pub owner: Vec<u32>,
+    pub x: Vec<f64>,
+    pub b: Vec<f64>,
+    pub r: Vec<f64>,
+    pub cut_links: Vec<CutLink>,
+    pub solid_faces: Vec<SolidFace>,
+    /// Per-cell factors of the local Vanka systems.
+    pub vanka: Vec<f64>,
+}
+
+impl Level {
+    pub fn new(grid: Grid, finest: bool) -> Self {
+        let (nx, ny) = (grid.nx, grid.ny);
+        let nu = (nx + 1) * ny;
+        let nv = nx * (ny + 1);
+        let n = nu + nv + nx * ny;
+        let perimeter_guess = 64 * (nx + ny);
+        Level {
+            grid,
+            nx,
+            ny,
+            nu,
+            nv,
+            n,
+            flags: vec![0; nu + nv],
+            diag: vec![0.0; nu + nv],
+            active: vec![false; nx * ny],
+            owner: vec![FREE_OWNER; nu + nv],
+            x: vec![0.0; n],
+            b: vec![0.0; n],
+            r: vec![0.0; n],
+            cut_links: Vec::with_capacity(if finest { perimeter_guess } else { 0 }),
+            solid_faces: Vec::with_capacity(if finest { perimeter_guess } else { 0 }),
+            vanka: vec![0.0; VANKA_STRIDE * nx * ny],
+        }
+    }
+
+    #[inline]
+    pub fn oq(&self) -> usize {
+        self.nu + self.nv
+    }
+
+    #[inline]
+    fn u_pos(&self, i: usize, j: usize) -> Vector2<f64> {
+        Vector2::new(self.grid.x_face(i), self.grid.y_center(j))
+    }
+
+    #[inline]
+    fn v_pos(&self, i: usize, j: usize) -> Vector2<f64> {
+        Vector2::new(self.grid.x_center(i), self.grid.y_face(j))
+    }
+
+    /// Position of velocity node `k` (`k < nu`: u node, else v node).
+    pub fn node_pos(&self, k: usize) -> Vector2<f64> {
+        if k < self.nu {
+            let w = self.nx + 1;
+            self.u_pos(k % w, k / w)
+        } else {
+            let k = k - self.nu;
+            self.v_pos(k % self.nx, k / self.nx)
+        }
+    }
+
+    /// Classifies every unknown for the given bodies (eq. F1/F2): free or fixed velocity nodes,
+    /// diagonal coefficients with the cut links' `1/theta`, active cells; on the finest level also
+    /// the owner of every node, the cut links and the solid faces of active cells.
+    pub fn classify(&mut self, bodies: &[Body], finest: bool) {
+        let (nx, ny) = (self.nx, self.ny);
+        let solid_owner = |p: Vector2<f64>| -> u32 {
+            for (k, b) in bodies.iter().enumerate() {
+                if b.is_solid(p) {
+                    return k as u32;
+                }
+            }
+            FREE_OWNER
+        };
+        // Pass 1: which nodes are fixed, and by whom.
+        let mut owner_of = std::mem::take(&mut self.owner);
+        for j in 0..ny {
+            for i in 0..=nx {
+                let k = j * (nx + 1) + i;
+                let o = if i == 0 || i == nx {
+                    WALL
+                } else {
+                    solid_owner(self.u_pos(i, j))
+                };
+                owner_of[k] = o;
+            }
+        }
+        for j in 0..=ny {
+            for i in 0..nx {
+                let k = self.nu + j * nx + i;
+                let o = if j == 0 || j == ny {
+                    WALL
+                } else {
+                    solid_owner(self.v_pos(i, j))
+                };
+                owner_of[k] = o;
+            }
+        }
+        self.cut_links.clear();
+        self.solid_faces.clear();
+        // Pass 2: flags and diagonals of the free nodes (eq. F1).
+        for k in 0..self.nu + self.nv {
+            if owner_of[k] != FREE_OWNER {
+                self.flags[k] = 0;
+                self.diag[k] = 1.0;
+                continue;
+            }
+            let p = self.node_pos(k);
+            let (is_u, i, j) = if k < self.nu {
+                (true, k % (nx + 1), k / (nx + 1))
+            } else {
+                let kk = k - self.nu;
+                (false, kk % nx, kk / nx)
+            };
+            // Neighbours along +x, -x, +y, -y: Some(index) or None beyond a tangential wall.
+            let (rows, cols) = if is_u { (ny, nx + 1) } else { (ny + 1, nx) };
+            let base = if is_u { 0 } else { self.nu };
+            let nbs: [(u8, Option<usize>); 4] = [
+                (NB_E, (i + 1 < cols).then(|| base + j * cols + i + 1)),
+                (NB_W, (i > 0).then(|| base + j * cols + i - 1)),
+                (NB_N, (j + 1 < rows).then(|| base + (j + 1) * cols + i)),
+                (NB_S, (j > 0).then(|| base + (j - 1) * cols + i)),
+            ];
+            let mut flags = FREE;
+            let mut d = 0.0;
+            for (bit, nb) in nbs {
+                match nb {
+                    // Beyond a tangential wall, which is half a cell away: theta = 1/2, U_b = 0.
+                    None => d += 2.0,
+                    Some(m) => match owner_of[m] {
+                        FREE_OWNER => {
+                            flags |= bit;
+                            d += 1.0;
+                        }
+                        // A wall node itself: theta = 1, U_b = 0.
+                        WALL => d += 1.0,
+                        o => {
+                            let body = &bodies[o as usize];
+                            let q = self.node_pos(m);
+                            let theta = body
+                                .circle
+                                .segment_crossing(p, q)
+                                .unwrap_or(1.0)
+                                .max(THETA_MIN);
+                            d += 1.0 / theta;
+                            if finest {
+                                self.cut_links.push(CutLink {
+                                    row: k,
+                                    comp: if is_u { 0 } else { 1 },
+                                    inv_theta: 1.0 / theta,
+                                    point: p + theta * (q - p),
+                                    owner: o,
+                                });
+                            }
+                        }
+                    },
+                }
+            }
+            self.flags[k] = flags;
+            self.diag[k] = d;
+        }
+        // Pass 3: active cells (at least one free face) and their fixed faces.
+        let oq = self.oq();
+        for j in 0..ny {
+            for i in 0..nx {
+                let faces = [
+                    (j * (nx + 1) + i, -1.0, 0u8),
+                    (j * (nx + 1) + i + 1, 1.0, 0u8),
+                    (self.nu + j * nx + i, -1.0, 1u8),
+                    (self.nu + (j + 1) * nx + i, 1.0, 1u8),
+                ];
+                let active = faces.iter().any(|f| self.flags[f.0] & FREE != 0);
+                self.active[j * nx + i] = active;
+                if active && finest {
+                    for &(f, sign, comp) in &faces {
+                        let o = owner_of[f];
+                        if o != FREE_OWNER && o != WALL {
+                            self.solid_faces.push(SolidFace {
+                                cell: oq + j * nx + i,
+                                sign,
+                                comp,
+                                point: self.node_pos(f),
+                                owner: o,
+                            });
+                        }
+                    }
+                }
+            }
+        }
+        self.owner = owner_of;
+        self.factor_vanka();
+    }
+
+    /// `y = A x` (eqs. F1, F2 and identity rows).
+    pub fn apply(&self, x: &[f64], y: &mut [f64]) {
+        let (nx, ny, nu) = (self.nx, self.ny, self.nu);
+        let oq = self.oq();
+        let w = nx + 1;
+        for j in 0..ny {
+            for i in 0..=nx {
+                let k = j * w + i;
+                y[k] = self.row_u(x, k, i, j);
+            }
+        }
+        for j in 0..=ny {
+            for i in 0..nx {
+                let k = nu + j * nx + i;
+                y[k] = self.row_v(x, k, i, j);
+            }
+        }
+        for j in 0..ny {
+            for i in 0..nx {
+                let c = j * nx + i;
+                y[oq + c] = if self.active[c] {
+                    x[j * w + i + 1] - x[j * w + i] + x[nu + (j + 1) * nx + i] - x[nu + j * nx + i]
+                } else {
+                    x[oq + c]
+                };
+            }
+        }
+    }
+
+    #[inline(always)]
+    fn row_u(&self, x: &[f64], k: usize, i: usize, j: usize) -> f64 {
+        let f = self.flags[k];
+        if f & FREE == 0 {
+            return x[k];
+        }
+        let w = self.nx + 1;
+        let mut s = -self.diag[k] * x[k];
+        if f & NB_E != 0 {
+            s += x[k + 1];
+        }
+        if f & NB_W != 0 {
+            s += x[k - 1];
+        }
+        if f & NB_N != 0 {
+            s += x[k + w];
+        }
+        if f & NB_S != 0 {
+            s += x[k - w];
+        }
+        let c = self.oq() + j * self.nx + i;
+        s - (x[c] - x[c - 1])
+    }
+
+    #[inline(always)]
+    fn row_v(&self, x: &[f64], k: usize, i: usize, j: usize) -> f64 {
+        let f = self.flags[k];
+        if f & FREE == 0 {
+            return x[k];
+        }
+        let nx = self.nx;
+        let mut s = -self.diag[k] * x[k];
+        if f & NB_E != 0 {
+            s += x[k + 1];
+        }
+        if f & NB_W != 0 {
+            s += x[k - 1];
+        }
+        if f & NB_N != 0 {
+            s += x[k + nx];
+        }
+        if f & NB_S != 0 {
+            s += x[k - nx];
+        }
+        let c = self.oq() + j * nx + i;
+        s - (x[c] - x[c - nx])
+    }
+
+    /// `r = b - A x` on this level's own vectors; returns nothing.
+    pub fn residual(&mut self) {
+        let mut r = std::mem::take(&mut self.r);
+        self.apply(&self.x, &mut r);
+        for (ri, bi) in r.iter_mut().zip(&self.b) {
+            *ri = bi - *ri;
+        }
+        self.r = r;
+    }
+
+    /// Precomputes, for every active cell, the pieces of the exact solution of its local Vanka
+    /// system (eq. F3 of `docs/flow.md`): the inverses of the 2x2 velocity blocks
+    /// `[[-d_w, c], [c, -d_e]]` (u) and `[[-d_s, c], [c, -d_n]]` (v), `A^-1 g` for the pressure
+    /// column `g = (-1, +1)` on the free faces, and `1/S`, `S = g^T A^-1 g`. A fixed face gets an
+    /// identity row and `g = 0`, so its correction vanishes.
+    pub fn factor_vanka(&mut self) {
+        let (nx, ny, nu) = (self.nx, self.ny, self.nu);
+        let w = nx + 1;
+        for j in 0..ny {
+            for i in 0..nx {
+                let c = j * nx + i;
+                let out = &mut self.vanka[VANKA_STRIDE * c..VANKA_STRIDE * (c + 1)];
+                if !self.active[c] {
+                    out.iter_mut().for_each(|v| *v = 0.0);
+                    continue;
+                }
+                let kw = j * w + i;
+                let ke = kw + 1;
+                let ks = nu + j * nx + i;
+                let kn = ks + nx;
+                let free = |k: usize| self.flags[k] & FREE != 0;
+                let block = |k0: usize, k1: usize, bit: u8| {
+                    let (f0, f1) = (free(k0), free(k1));
+                    let a0 = if f0 { -self.diag[k0] } else { 1.0 };
+                    let a1 = if f1 { -self.diag[k1] } else { 1.0 };
+                    let cc = if f0 && f1 && self.flags[k0] & bit != 0 {
+                        1.0
+                    } else {
+                        0.0
+                    };
+                    let det = a0 * a1 - cc * cc;
+                    // inverse [[a1, -c], [-c, a0]] / det; g = (-1, +1) on free faces
+                    let (i00, i01, i11) = (a1 / det, -cc / det, a0 / det);
+                    let (g0, g1) = (if f0 { -1.0 } else { 0.0 }, if f1 { 1.0 } else { 0.0 });
+                    let (z0, z1) = (i00 * g0 + i01 * g1, i01 * g0 + i11 * g1);
+                    ([i00, i01, i11], [z0, z1], g0 * z0 + g1 * z1)
+                };
+                let (iu, zu, su) = block(kw, ke, NB_E);
+                let (iv, zv, sv) = block(ks, kn, NB_N);
+                let schur = su + sv;
+                out[0..3].copy_from_slice(&iu);
+                out[3..6].copy_from_slice(&iv);
+                out[6..8].copy_from_slice(&zu);
+                out[8..10].copy_from_slice(&zv);
+                out[10] = if schur != 0.0 { 1.0 / schur } else { 0.0 };
+            }
+        }
+    }
+
+    /// One multiplicative Vanka sweep (cells in lexicographic order, or reversed): for each active
+    /// cell, the (at most) 5x5 system of its four faces and its pressure is solved exactly for the
+    /// local residual (with the factors of [`Level::factor_vanka`]) and the correction added with
+    /// relaxation `omega`.
+    pub fn vanka_sweep(&mut self, reverse: bool, omega: f64) {
+        let (nx, ny, nu) = (self.nx, self.ny, self.nu);
+        let oq = self.oq();
+        let w = nx + 1;
+        let ncell = nx * ny;
+        for step in 0..ncell {
+            let c = if reverse { ncell - 1 - step } else { step };
+            if !self.active[c] {
+                continue;
+            }
+            let (i, j) = (c % nx, c / nx);
+            let kw = j * w + i;
+            let ke = kw + 1;
+            let ks = nu + j * nx + i;
+            let kn = ks + nx;
+            let x = &self.x;
+            // Fixed faces hold x = 0 and b = 0, so their residual is 0 without a test.
+            let rw = self.b[kw] - self.row_u(x, kw, i, j);
+            let re = self.b[ke] - self.row_u(x, ke, i + 1, j);
+            let rs = self.b[ks] - self.row_v(x, ks, i, j);
+            let rn = self.b[kn] - self.row_v(x, kn, i, j + 1);
+            let rc = self.b[oq + c] - (x[ke] - x[kw] + x[kn] - x[ks]);
+            let f = &self.vanka[VANKA_STRIDE * c..VANKA_STRIDE * (c + 1)];
+            let (zr0, zr1) = (f[0] * rw + f[1] * re, f[1] * rw + f[2] * re);
+            let (zr2, zr3) = (f[3] * rs + f[4] * rn, f[4] * rs + f[5] * rn);
+            // g^T A^-1 r: g = (-1, +1) on free faces (0 on fixed ones, whose z entries vanish).
+            let gz = f[6] * rw + f[7] * re + f[8] * rs + f[9] * rn;
+            let dq = (gz - rc) * f[10];
+            let x = &mut self.x;
+            x[kw] += omega * (zr0 - f[6] * dq);
+            x[ke] += omega * (zr1 - f[7] * dq);
+            x[ks] += omega * (zr2 - f[8] * dq);
+            x[kn] += omega * (zr3 - f[9] * dq);
+            x[oq + c] += omega * dq;
+        }
+    }
+}
+
+/// Entries stored per cell by [`Level::factor_vanka`].
+const VANKA_STRIDE: usize = 11;
+
+/// Prolongation weights of a MAC velocity component along its staggered direction (where nodes
+/// sit on cell centres): fine index `j` takes `(J, 3/4)` and `(J -+ 1, 1/4)`; beyond a wall the
+/// ghost value is minus the first value (no-slip), which folds into weight 1/2.
+#[inline]
+fn centre_weights(j: usize, n_coarse: usize) -> [(usize, f64); 2] {
+    let jc = j / 2;
+    if j.is_multiple_of(2) {
+        if jc == 0 {
+            [(0, 0.5), (0, 0.0)]
+        } else {
+            [(jc, 0.75), (jc - 1, 0.25)]
+        }
+    } else if jc + 1 >= n_coarse {
+        [(jc, 0.5), (jc, 0.0)]
+    } else {
+        [(jc, 0.75), (jc + 1, 0.25)]
+    }
+}
+
+/// Prolongation weights along the direction where nodes sit on face lines: even fine lines
+/// coincide with coarse lines, odd ones take the mean of their two coarse neighbours.
+#[inline]
+fn face_weights(i: usize) -> [(usize, f64); 2] {
+    if i.is_multiple_of(2) {
+        [(i / 2, 1.0), (i / 2, 0.0)]
+    } else {
+        [(i / 2, 0.5), (i / 2 + 1, 0.5)]
+    }
+}
+
+/// Coarse right-hand side from the fine residual: `b_c = P^T r_f` for the velocities (the scaled
+/// momentum residual is `h^2` times a density, so the transpose of the prolongation is the full
+/// weighting average times 4), half the sum of the four fine continuity residuals for the cells
+/// (the coarse cell's net outflux over `h_c`). Fixed coarse nodes and inactive cells get 0.
+pub(crate) fn restrict(fine: &Level, coarse: &mut Level) {
+    coarse.b.iter_mut().for_each(|v| *v = 0.0);
+    {
+        let view = LevelView::of(fine);
+        let cview = CoarseDims::of(coarse);
+        let b = &mut coarse.b;
+        view.for_each(cview, |kf, kc, w| b[kc] += w * fine.r[kf]);
+    }
+    let (foq, coq) = (fine.oq(), coarse.oq());
+    for j in 0..fine.ny {
+        for i in 0..fine.nx {
+            let c = j * fine.nx + i;
+            if fine.active[c] {
+                coarse.b[coq + (j / 2) * coarse.nx + i / 2] += 0.5 * fine.r[foq + c];
+            }
+        }
+    }
+    for k in 0..coarse.nu + coarse.nv {
+        if coarse.flags[k] & FREE == 0 {
+            coarse.b[k] = 0.0;
+        }
+    }
+    for c in 0..coarse.nx * coarse.ny {
+        if !coarse.active[c] {
+            coarse.b[coq + c] = 0.0;
+        }
+    }
+}
+
+/// `x_f += P x_c`: velocities by the bilinear MAC prolongation, the scaled pressure
+/// `q = p h` piecewise constant times `h_f / h_c = 1/2`. Fixed fine nodes and inactive cells are
+/// left untouched.
+pub(crate) fn prolong_add(coarse: &Level, fine: &mut Level) {
+    {
+        let xf = &mut fine.x;
+        let xc = &coarse.x;
+        // Velocity prolongation (the borrow of `fine` for flags is separate from `xf`).
+        let view = LevelView {
+            nx: fine.nx,
+            ny: fine.ny,
+            nu: fine.nu,
+            flags: &fine.flags,
+        };
+        view.for_each(CoarseDims::of(coarse), |kf, kc, w| xf[kf] += w * xc[kc]);
+    }
+    let (foq, coq) = (fine.oq(), coarse.oq());
+    for j in 0..fine.ny {
+        for i in 0..fine.nx {
+            let c = j * fine.nx + i;
+            if fine.active[c] {
+                fine.x[foq + c] += 0.5 * coarse.x[coq + (j / 2) * coarse.nx + i / 2];
+            }
+        }
+    }
+}
+
+/// The part of a fine level that the prolongation loop reads.
+struct LevelView<'a> {
+    nx: usize,
+    ny: usize,
+    nu: usize,
+    flags: &'a [u8],
+}
+
+/// The sizes of a coarse level that the transfer loops need.
+#[derive(Clone, Copy)]
+struct CoarseDims {
+    nx: usize,
+    ny: usize,
+    nu: usize,
+}
+
+impl CoarseDims {
+    fn of(l: &Level) -> Self {
+        CoarseDims {
+            nx: l.nx,
+            ny: l.ny,
+            nu: l.nu,
+        }
+    }
+}
+
+impl<'a> LevelView<'a> {
+    fn of(l: &'a Level) -> Self {
+        LevelView {
+            nx: l.nx,
+            ny: l.ny,
+            nu: l.nu,
+            flags: &l.flags,
+        }
+    }
+
+    /// Visits every (fine node, coarse node, weight) of the velocity prolongation `P`.
+    fn for_each(&self, coarse: CoarseDims, mut f: impl FnMut(usize, usize, f64)) {
+        let (nx, ny) = (self.nx, self.ny);
+        let (cnx, cny) = (coarse.nx, coarse.ny);
+        for j in 0..ny {
+            let wy = centre_weights(j, cny);
+            for i in 0..=nx {
+                let k = j * (nx + 1) + i;
+                if self.flags[k] & FREE == 0 {
+                    continue;
+                }
+                for (ic, wxv) in face_weights(i) {
+                    for (jc, wyv) in wy {
+                        let wgt = wxv * wyv;
+                        if wgt != 0.0 {
+                            f(k, jc * (cnx + 1) + ic, wgt);
+                        }
+                    }
+                }
+            }
+        }
+        for j in 0..=ny {
+            let wy = face_weights(j);
+            for i in 0..nx {
+                let k = self.nu + j * nx + i;
+                if self.flags[k] & FREE == 0 {
+                    continue;
+                }
+                for (ic, wxv) in centre_weights(i, cnx) {
+                    for (jc, wyv) in wy {
+                        let wgt = wxv * wyv;
+                        if wgt != 0.0 {
+                            f(k, coarse.nu + jc * cnx + ic, wgt);
+                        }
+                    }
+                }
+            }
+        }
+    }
+}

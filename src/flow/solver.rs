@@ -1,0 +1,773 @@
+//! The Stokes solver: multigrid-preconditioned GMRES on the immersed-boundary MAC system, the
+//! hydrodynamic loads from the discrete energy, and the grand resistance matrix.
+
+// Grid loops index several staggered arrays with one computed index; iterators would obscure it.
+#![allow(clippy::needless_range_loop)]
+
+use super::level::{prolong_add, restrict, Body, Level, FREE};
+use super::{HydrodynamicLoad, RigidMotion};
+use crate::error::{Error, Result};
+use crate::geometry::Circle;
+use crate::grid::Grid;
+use crate::stats::SolveStats;
+use nalgebra::{DMatrix, Vector2};
+use std::f64::consts::PI;
+
+/// Krylov subspace dimension of the restarted flexible GMRES.
+const RESTART: usize = 10;
+/// Largest coarsest-level system (unknowns) factorised densely; above it the coarsest level is
+/// smoothed instead.
+const MAX_DENSE: usize = 2400;
+/// Relaxation of the multiplicative Vanka sweeps.
+const VANKA_RELAXATION: f64 = 1.0;
+/// Symmetric (forward + backward) Vanka sweeps before and after each coarse correction.
+const SMOOTHING_SWEEPS: usize = 1;
+/// Pressure regularisation of the coarsest dense system (removes the constant-pressure null
+/// space; the right-hand side is projected to be compatible first).
+const COARSE_PRESSURE_SHIFT: f64 = 1e-9;
+
+/// Dense LU factorisation (partial pivoting) of the coarsest level, in preallocated storage.
+struct CoarseSolver {
+    n: usize,
+    dense: bool,
+    lu: Vec<f64>,
+    pivots: Vec<usize>,
+    work: Vec<f64>,
+}
+
+impl CoarseSolver {
+    fn new(n: usize) -> Self {
+        let dense = n <= MAX_DENSE;
+        CoarseSolver {
+            n,
+            dense,
+            lu: if dense { vec![0.0; n * n] } else { Vec::new() },
+            pivots: vec![0; if dense { n } else { 0 }],
+            work: vec![0.0; n],
+        }
+    }
+
+    /// Assembles the coarsest operator column by column (`A e_j`) and factorises it.
+    fn factor(&mut self, level: &mut Level) {
+        if !self.dense {
+            return;
+        }
+        let n = self.n;
+        let oq = level.oq();
+        let mut unit = std::mem::take(&mut level.x);
+        let mut column = std::mem::take(&mut level.r);
+        unit.iter_mut().for_each(|v| *v = 0.0);
+        for j in 0..n {
+            unit[j] = 1.0;
+            level.apply(&unit, &mut column);
+            unit[j] = 0.0;
+            for i in 0..n {
+                self.lu[i * n + j] = column[i];
+            }
+        }
+        for c in 0..level.nx * level.ny {
+            if level.active[c] {
+                self.lu[(oq + c) * n + oq + c] -= COARSE_PRESSURE_SHIFT;
+            }
+        }
+        level.x = unit;
+        level.r = column;
+        // Doolittle LU with partial pivoting, row-major, in place.
+        let a = &mut self.lu;
+        for k in 0..n {
+            let mut p = k;
+            let mut best = a[k * n + k].abs();
+            for i in k + 1..n {
+                let v = a[i * n + k].abs();
+                if v > best {
+                    best = v;
+                    p = i;
+                }
+            }
+            self.pivots[k] = p;
+            if p != k {
+                for j in 0..n {
+                    a.swap(k * n + j, p * n + j);
+                }
+            }
+            let pivot = a[k * n + k];
+            if pivot == 0.0 {
+                continue;
+            }
+            for i in k + 1..n {
+                let l = a[i * n + k] / pivot;
+                if l == 0.0 {
+                    continue;
+                }
+                a[i * n + k] = l;
+                let (top, bottom) = a.split_at_mut(i * n);
+                let row_k = &top[k * n + k + 1..k * n + n];
+                let row_i = &mut bottom[k + 1..n];
+                for (x, y) in row_i.iter_mut().zip(row_k) {
+                    *x -= l * y;
+                }
+            }
+        }
+    }
+
+    /// `level.x = A^{-1} level.b` (or many smoothing sweeps when the level is too large).
+    fn solve(&mut self, level: &mut Level) {
+        if !self.dense {
+            level.x.iter_mut().for_each(|v| *v = 0.0);
+            for _ in 0..100 {
+                level.vanka_sweep(false, VANKA_RELAXATION);
+                level.vanka_sweep(true, VANKA_RELAXATION);
+            }
+            return;
+        }
+        let n = self.n;
+        let oq = level.oq();
+        let y = &mut self.work;
+        y.copy_from_slice(&level.b);
+        // Compatibility: remove the mean of the continuity right-hand side over active cells.
+        let (mut sum, mut count) = (0.0, 0usize);
+        for c in 0..level.nx * level.ny {
+            if level.active[c] {
+                sum += y[oq + c];
+                count += 1;
+            }
+        }
+        if count > 0 {
+            let mean = sum / count as f64;
+            for c in 0..level.nx * level.ny {
+                if level.active[c] {
+                    y[oq + c] -= mean;
+                }
+            }
+        }
+        let a = &self.lu;
+        for k in 0..n {
+            y.swap(k, self.pivots[k]);
+        }
+        for i in 0..n {
+            let mut s = y[i];
+            for j in 0..i {
+                s -= a[i * n + j] * y[j];
+            }
+            y[i] = s;
+        }
+        for i in (0..n).rev() {
+            let mut s = y[i];
+            for j in i + 1..n {
+                s -= a[i * n + j] * y[j];
+            }
+            let d = a[i * n + i];
+            y[i] = if d != 0.0 { s / d } else { 0.0 };
+        }
+        level.x.copy_from_slice(y);
+    }
+}
+
+/// Restarted flexible GMRES workspace (right preconditioning, preconditioned vectors kept).
+struct Krylov {
+    basis: Vec<Vec<f64>>,
+    z: Vec<Vec<f64>>,
+    w: Vec<f64>,
+    hessenberg: Vec<f64>,
+    cs: Vec<f64>,
+    sn: Vec<f64>,
+    g: Vec<f64>,
+    y: Vec<f64>,
+}
+
+/// Inertialess flow around rigid circular particles in the closed box of a [`Grid`], by sharp
+/// direct forcing on the MAC grid (see the [module documentation](super) and `docs/flow.md`).
+///
+/// Built once per grid: every workspace (multigrid hierarchy, coarsest factorisation, Krylov basis,
+/// warm starts for `3 max_particles` resistance columns) is allocated in [`StokesSolver::new`]; a
+/// solve allocates nothing (the lists of cut links grow only when a configuration has more
+/// surface than any before it).
+pub struct StokesSolver {
+    grid: Grid,
+    max_particles: usize,
+    levels: Vec<Level>,
+    coarse: CoarseSolver,
+    krylov: Krylov,
+    bodies: Vec<Body>,
+    particles: Vec<Circle>,
+    container: Option<Circle>,
+    configured: bool,
+    rhs: Vec<f64>,
+    solution: Vec<f64>,
+    motions: Vec<RigidMotion>,
+    loads: Vec<HydrodynamicLoad>,
+    warm: Vec<Vec<f64>>,
+    warm_valid: Vec<bool>,
+}
+
+impl StokesSolver {
+    /// A solver for the box of `grid` (nondimensional, lengths in the particle radius scale) and
+    /// at most `max_particles` particles. Coarsens by 2 while both cell counts are even and at
+    /// least 4 cells would remain along each side; grids with many factors of 2 solve fastest.
+    pub fn new(grid: Grid, max_particles: usize) -> Self {
+        let mut levels = vec![Level::new(grid, true)];
+        let mut g = grid;
+        while g.nx.is_multiple_of(2) && g.ny.is_multiple_of(2) && g.nx / 2 >= 4 && g.ny / 2 >= 4 {
+            g = Grid {
+                nx: g.nx / 2,
+                ny: g.ny / 2,
+                h: 2.0 * g.h,
+                x_min: g.x_min,
+                y_min: g.y_min,
+            };
+            levels.push(Level::new(g, false));
+        }
+        let n0 = levels[0].n;
+        let coarse = CoarseSolver::new(levels.last().map(|l| l.n).unwrap_or(0));
+        let m = RESTART;
+        StokesSolver {
+            grid,
+            max_particles,
+            levels,
+            coarse,
+            krylov: Krylov {
+                basis: (0..=m).map(|_| vec![0.0; n0]).collect(),
+                z: (0..m).map(|_| vec![0.0; n0]).collect(),
+                w: vec![0.0; n0],
+                hessenberg: vec![0.0; (m + 1) * m],
+                cs: vec![0.0; m],
+                sn: vec![0.0; m],
+                g: vec![0.0; m + 1],
+                y: vec![0.0; m],
+            },
+            bodies: Vec::with_capacity(max_particles + 1),
+            particles: Vec::with_capacity(max_particles),
+            container: None,
+            configured: false,
+            rhs: vec![0.0; n0],
+            solution: vec![0.0; n0],
+            motions: Vec::with_capacity(max_particles),
+            loads: Vec::with_capacity(max_particles),
+            warm: (0..3 * max_particles).map(|_| vec![0.0; n0]).collect(),
+            warm_valid: vec![false; 3 * max_particles],
+        }
+    }
+
+    /// The grid.
+    pub fn grid(&self) -> &Grid {
+        &self.grid
+    }
+
+    /// Number of multigrid levels (including the finest).
+    pub fn levels(&self) -> usize {
+        self.levels.len()
+    }
+
+    /// Forgets every initial guess: the next solves start from zero instead of the previous
+    /// solution of the same problem (for benchmarks and reproducible cold starts).
+    pub fn clear_warm_starts(&mut self) {
+        self.solution.iter_mut().for_each(|v| *v = 0.0);
+        self.warm_valid.iter_mut().for_each(|v| *v = false);
+    }
+
+    /// Adds (or removes, with `None`) a fixed circular container: the fluid is inside it, the
+    /// region outside it is solid and at rest. Used by the concentric-cylinder benchmark.
+    pub fn set_container(&mut self, container: Option<Circle>) {
+        self.container = container;
+        self.configured = false;
+    }
+
+    /// Checks the particles and, when they differ from the previous call, reclassifies every
+    /// level and refactorises the coarsest one.
+    fn configure(&mut self, particles: &[Circle]) -> Result<()> {
+        if particles.len() > self.max_particles {
+            return Err(Error::State(format!(
+                "{} particles given, but this Stokes solver was built for at most {}",
+                particles.len(),
+                self.max_particles
+            )));
+        }
+        let g = &self.grid;
+        for (n, p) in particles.iter().enumerate() {
+            if !(p.center.x.is_finite() && p.center.y.is_finite() && p.radius.is_finite())
+                || p.radius <= 0.0
+            {
+                return Err(Error::State(format!(
+                    "particle {n}: centre ({}, {}) and radius {} must be finite, radius > 0",
+                    p.center.x, p.center.y, p.radius
+                )));
+            }
+            if p.center.x - p.radius <= g.x_min
+                || p.center.x + p.radius >= g.x_max()
+                || p.center.y - p.radius <= g.y_min
+                || p.center.y + p.radius >= g.y_max()
+            {
+                return Err(Error::State(format!(
+                    "particle {n} at ({}, {}) with radius {} touches or crosses a wall of the box \
+                     [{}, {}] x [{}, {}]",
+                    p.center.x,
+                    p.center.y,
+                    p.radius,
+                    g.x_min,
+                    g.x_max(),
+                    g.y_min,
+                    g.y_max()
+                )));
+            }
+            for (m, q) in particles.iter().enumerate().take(n) {
+                if p.gap(q) <= 0.0 {
+                    return Err(Error::State(format!("particles {m} and {n} overlap")));
+                }
+            }
+        }
+        if self.configured && self.particles.as_slice() == particles {
+            return Ok(());
+        }
+        if self.particles.len() != particles.len() {
+            self.warm_valid.iter_mut().for_each(|v| *v = false);
+        }
+        self.particles.clear();
+        self.particles.extend_from_slice(particles);
+        self.bodies.clear();
+        self.bodies.extend(particles.iter().map(|&circle| Body {
+            circle,
+            solid_inside: true,
+        }));
+        if let Some(circle) = self.container {
+            self.bodies.push(Body {
+                circle,
+                solid_inside: false,
+            });
+        }
+        for (l, level) in self.levels.iter_mut().enumerate() {
+            level.classify(&self.bodies, l == 0);
+        }
+        let last = self.levels.len() - 1;
+        self.coarse.factor(&mut self.levels[last]);
+        self.configured = true;
+        Ok(())
+    }
+
+    /// Rigid velocity of body `owner` at `p` under `motions` (zero for the container and walls).
+    #[inline]
+    fn rigid_velocity(
+        motions: &[RigidMotion],
+        particles: &[Circle],
+        owner: usize,
+        p: Vector2<f64>,
+    ) -> Vector2<f64> {
+        if owner >= particles.len() {
+            return Vector2::zeros();
+        }
+        let m = &motions[owner];
+        let r = p - particles[owner].center;
+        m.velocity + m.angular_velocity * Vector2::new(-r.y, r.x)
+    }
+
+    /// Right-hand side of eqs. (F1, F2) for the given particle motions.
+    fn build_rhs(&mut self) {
+        self.rhs.iter_mut().for_each(|v| *v = 0.0);
+        let l0 = &self.levels[0];
+        for link in &l0.cut_links {
+            let ub = Self::rigid_velocity(
+                &self.motions,
+                &self.particles,
+                link.owner as usize,
+                link.point,
+            );
+            self.rhs[link.row] -= link.inv_theta * ub[link.comp as usize];
+        }
+        for face in &l0.solid_faces {
+            let us = Self::rigid_velocity(
+                &self.motions,
+                &self.particles,
+                face.owner as usize,
+                face.point,
+            );
+            self.rhs[face.cell] -= face.sign * us[face.comp as usize];
+        }
+    }
+
+    /// One multigrid V-cycle on level `l` for `levels[l].b`, starting from `levels[l].x`.
+    fn vcycle(levels: &mut [Level], coarse: &mut CoarseSolver) {
+        let (this, rest) = levels.split_first_mut().expect("a level");
+        if rest.is_empty() {
+            coarse.solve(this);
+            return;
+        }
+        for _ in 0..SMOOTHING_SWEEPS {
+            this.vanka_sweep(false, VANKA_RELAXATION);
+            this.vanka_sweep(true, VANKA_RELAXATION);
+        }
+        this.residual();
+        let next = &mut rest[0];
+        restrict(this, next);
+        next.x.iter_mut().for_each(|v| *v = 0.0);
+        Self::vcycle(rest, coarse);
+        prolong_add(&rest[0], this);
+        for _ in 0..SMOOTHING_SWEEPS {
+            this.vanka_sweep(true, VANKA_RELAXATION);
+            this.vanka_sweep(false, VANKA_RELAXATION);
+        }
+    }
+
+    /// `out = M input`: one V-cycle from zero.
+    fn precondition(
+        levels: &mut [Level],
+        coarse: &mut CoarseSolver,
+        input: &[f64],
+        out: &mut [f64],
+    ) {
+        levels[0].b.copy_from_slice(input);
+        levels[0].x.iter_mut().for_each(|v| *v = 0.0);
+        Self::vcycle(levels, coarse);
+        out.copy_from_slice(&levels[0].x);
+    }
+
+    /// Applies the finest-level operator once to the current solution (the work unit of the
+    /// benchmarks); returns a checksum so that the call cannot be optimised away.
+    pub fn apply_operator_once(&mut self) -> f64 {
+        let l0 = &self.levels[0];
+        l0.apply(&self.solution, &mut self.krylov.w);
+        self.krylov.w[self.krylov.w.len() / 2]
+    }
+
+    /// Solves `A x = rhs` for `self.solution` (initial guess in it) by restarted flexible GMRES
+    /// (Saad 1993) with one V-cycle as the right preconditioner.
+    fn gmres(&mut self, tolerance: f64, max_iterations: usize) -> Result<SolveStats> {
+        let n = self.rhs.len();
+        let b_norm = norm(&self.rhs);
+        if b_norm == 0.0 {
+            self.solution.iter_mut().for_each(|v| *v = 0.0);
+            return Ok(SolveStats {
+                iterations: 0,
+                relative_residual: 0.0,
+            });
+        }
+        let m = RESTART;
+        let k = &mut self.krylov;
+        let mut iterations = 0;
+        let mut relative;
+        loop {
+            // r = b - A x into basis[0]
+            self.levels[0].apply(&self.solution, &mut k.basis[0]);
+            for (r, b) in k.basis[0].iter_mut().zip(&self.rhs) {
+                *r = b - *r;
+            }
+            let beta = norm(&k.basis[0]);
+            relative = beta / b_norm;
+            if !relative.is_finite() {
+                return Err(Error::Solver(
+                    "the Stokes residual is not finite (check the particle geometry)".into(),
+                ));
+            }
+            if relative <= tolerance || iterations >= max_iterations {
+                break;
+            }
+            k.basis[0].iter_mut().for_each(|v| *v /= beta);
+            k.g.iter_mut().for_each(|v| *v = 0.0);
+            k.g[0] = beta;
+            let mut used = 0;
+            for j in 0..m {
+                Self::precondition(&mut self.levels, &mut self.coarse, &k.basis[j], &mut k.z[j]);
+                self.levels[0].apply(&k.z[j], &mut k.w);
+                // Modified Gram-Schmidt.
+                for i in 0..=j {
+                    let hij = dot(&k.w, &k.basis[i]);
+                    k.hessenberg[i * m + j] = hij;
+                    for (w, v) in k.w.iter_mut().zip(&k.basis[i]) {
+                        *w -= hij * v;
+                    }
+                }
+                let h_next = norm(&k.w);
+                k.hessenberg[(j + 1) * m + j] = h_next;
+                if h_next > 0.0 {
+                    let (head, tail) = k.basis.split_at_mut(j + 1);
+                    let _ = head;
+                    for (v, w) in tail[0].iter_mut().zip(&k.w) {
+                        *v = w / h_next;
+                    }
+                }
+                // Givens rotations.
+                for i in 0..j {
+                    let (a, b) = (k.hessenberg[i * m + j], k.hessenberg[(i + 1) * m + j]);
+                    k.hessenberg[i * m + j] = k.cs[i] * a + k.sn[i] * b;
+                    k.hessenberg[(i + 1) * m + j] = -k.sn[i] * a + k.cs[i] * b;
+                }
+                let (a, b) = (k.hessenberg[j * m + j], k.hessenberg[(j + 1) * m + j]);
+                let r = a.hypot(b);
+                let (c, s) = if r > 0.0 { (a / r, b / r) } else { (1.0, 0.0) };
+                k.cs[j] = c;
+                k.sn[j] = s;
+                k.hessenberg[j * m + j] = r;
+                k.hessenberg[(j + 1) * m + j] = 0.0;
+                k.g[j + 1] = -s * k.g[j];
+                k.g[j] *= c;
+                iterations += 1;
+                used = j + 1;
+                let estimate = k.g[j + 1].abs() / b_norm;
+                if estimate <= tolerance || iterations >= max_iterations || h_next == 0.0 {
+                    break;
+                }
+            }
+            // y = H^{-1} g; x += Z y
+            for i in (0..used).rev() {
+                let mut s = k.g[i];
+                for l in i + 1..used {
+                    s -= k.hessenberg[i * m + l] * k.y[l];
+                }
+                k.y[i] = s / k.hessenberg[i * m + i];
+            }
+            for i in 0..used {
+                let yi = k.y[i];
+                for (x, z) in self.solution.iter_mut().zip(&k.z[i]) {
+                    *x += yi * z;
+                }
+            }
+        }
+        debug_assert_eq!(n, self.solution.len());
+        if relative > tolerance {
+            return Err(Error::Solver(format!(
+                "the Stokes solve did not reach the relative residual {tolerance:e} in \
+                 {max_iterations} iterations (reached {relative:e})"
+            )));
+        }
+        Ok(SolveStats {
+            iterations,
+            relative_residual: relative,
+        })
+    }
+
+    /// Solves for the flow of prescribed rigid motions of `particles` (walls, and the container if
+    /// any, at rest). Then [`StokesSolver::loads`] gives the hydrodynamic force and torque on each
+    /// particle and [`StokesSolver::write_fields`] the velocity and pressure.
+    pub fn solve_motion(
+        &mut self,
+        particles: &[Circle],
+        velocities: &[RigidMotion],
+        tolerance: f64,
+        max_iterations: usize,
+    ) -> Result<SolveStats> {
+        if velocities.len() != particles.len() {
+            return Err(Error::State(format!(
+                "{} rigid motions given for {} particles",
+                velocities.len(),
+                particles.len()
+            )));
+        }
+        if velocities.iter().any(|m| {
+            !(m.velocity.x.is_finite()
+                && m.velocity.y.is_finite()
+                && m.angular_velocity.is_finite())
+        }) {
+            return Err(Error::State(
+                "a prescribed rigid motion is not finite".into(),
+            ));
+        }
+        self.loads.clear();
+        check_tolerance(tolerance)?;
+        self.configure(particles)?;
+        self.motions.clear();
+        self.motions.extend_from_slice(velocities);
+        self.build_rhs();
+        zero_fixed(&self.levels[0], &mut self.solution);
+        let stats = self.gmres(tolerance, max_iterations)?;
+        let mut q = [0.0; 3];
+        for i in 0..particles.len() {
+            self.energy_gradient_one(i, &mut q);
+            let a = particles[i].radius;
+            self.loads.push(HydrodynamicLoad {
+                force: Vector2::new(-q[0], -q[1]),
+                // Torque from the true (symmetric) stress: T = T_pseudo - 2 pi a^2 Omega (eq. F5).
+                torque: -q[2] - 2.0 * PI * a * a * velocities[i].angular_velocity,
+            });
+        }
+        Ok(stats)
+    }
+
+    /// `Q = dE*/dV`: the derivative of the discrete dissipation functional with respect to the
+    /// rigid-motion components (x, y translation, rotation) of `particle`, from the current
+    /// solution (eq. F4 of `docs/flow.md`):
+    /// `Q_k = sum_{cut links} (U_b - u_P)/theta w_k(x_b) - sum_{fixed faces s of active cells c}
+    /// q_c sign_s w_k(x_s)`, `w_k` the unit rigid motion `k` of the particle.
+    fn energy_gradient_one(&self, particle: usize, out: &mut [f64; 3]) {
+        *out = [0.0; 3];
+        let l0 = &self.levels[0];
+        let x = &self.solution;
+        let centre = self.particles[particle].center;
+        for link in &l0.cut_links {
+            if link.owner as usize != particle {
+                continue;
+            }
+            let c = link.comp as usize;
+            let ub = Self::rigid_velocity(&self.motions, &self.particles, particle, link.point)[c];
+            let flux = (ub - x[link.row]) * link.inv_theta;
+            let r = link.point - centre;
+            out[c] += flux;
+            out[2] += flux * if c == 0 { -r.y } else { r.x };
+        }
+        for face in &l0.solid_faces {
+            if face.owner as usize != particle {
+                continue;
+            }
+            let c = face.comp as usize;
+            let s = x[face.cell] * face.sign;
+            let r = face.point - centre;
+            out[c] -= s;
+            out[2] -= s * if c == 0 { -r.y } else { r.x };
+        }
+    }
+
+    /// The grand resistance matrix `R` (3N x 3N, order p0.ux, p0.uy, p0.omega, p1.ux, ...) of
+    /// `particles` in the box: the hydrodynamic force and torque on the particles moving with
+    /// `V` through fluid at rest at the walls are `-R V`. Nondimensional: in units of `mu`
+    /// (force/velocity), `mu a` (mixed) and `mu a^2` (torque/angular velocity). One solve per
+    /// column, all sharing the classification and coarse factorisation, each warm-started from
+    /// that column's previous solution. `out` is resized to 3N x 3N if needed. The returned
+    /// statistics are the total iterations and the largest final relative residual.
+    pub fn resistance(
+        &mut self,
+        particles: &[Circle],
+        tolerance: f64,
+        max_iterations: usize,
+        out: &mut DMatrix<f64>,
+    ) -> Result<SolveStats> {
+        check_tolerance(tolerance)?;
+        self.configure(particles)?;
+        let np = particles.len();
+        let n3 = 3 * np;
+        if out.nrows() != n3 || out.ncols() != n3 {
+            *out = DMatrix::zeros(n3, n3);
+        }
+        let mut total = SolveStats::default();
+        for col in 0..n3 {
+            self.motions.clear();
+            for i in 0..np {
+                let mut m = RigidMotion::default();
+                if i == col / 3 {
+                    match col % 3 {
+                        0 => m.velocity.x = 1.0,
+                        1 => m.velocity.y = 1.0,
+                        _ => m.angular_velocity = 1.0,
+                    }
+                }
+                self.motions.push(m);
+            }
+            self.build_rhs();
+            if self.warm_valid[col] {
+                self.solution.copy_from_slice(&self.warm[col]);
+            } else {
+                self.solution.iter_mut().for_each(|v| *v = 0.0);
+            }
+            zero_fixed(&self.levels[0], &mut self.solution);
+            let stats = self.gmres(tolerance, max_iterations)?;
+            self.warm[col].copy_from_slice(&self.solution);
+            self.warm_valid[col] = true;
+            total.iterations += stats.iterations;
+            total.relative_residual = total.relative_residual.max(stats.relative_residual);
+            for i in 0..np {
+                let mut q = [0.0; 3];
+                self.energy_gradient_one(i, &mut q);
+                for k in 0..3 {
+                    out[(3 * i + k, col)] = q[k];
+                }
+            }
+            if col % 3 == 2 {
+                let a = particles[col / 3].radius;
+                out[(col, col)] += 2.0 * PI * a * a;
+            }
+        }
+        Ok(total)
+    }
+
+    /// Hydrodynamic force and torque on each particle from the last [`StokesSolver::solve_motion`]
+    /// (nondimensional: force per length in `mu U`, torque per length in `mu U a`).
+    pub fn loads(&self) -> &[HydrodynamicLoad] {
+        &self.loads
+    }
+
+    /// The velocity and pressure of the last solve: `u` on the `(nx+1) x ny` vertical faces,
+    /// `v` on the `nx x (ny+1)` horizontal faces (rigid velocities inside the particles, zero at
+    /// the walls), `p` at the `nx ny` cell centres (nondimensional, `mu U / a`; zero mean over the
+    /// fluid cells, NaN-free: 0 inside the particles). Errors if a slice has the wrong length.
+    pub fn write_fields(&self, u: &mut [f64], v: &mut [f64], p: &mut [f64]) -> Result<()> {
+        let l0 = &self.levels[0];
+        let (nx, ny) = (l0.nx, l0.ny);
+        if u.len() != l0.nu || v.len() != l0.nv || p.len() != nx * ny {
+            return Err(Error::State(format!(
+                "field buffers must hold {} u, {} v and {} p values",
+                l0.nu,
+                l0.nv,
+                nx * ny
+            )));
+        }
+        for k in 0..l0.nu + l0.nv {
+            let value = if l0.flags[k] & FREE != 0 {
+                self.solution[k]
+            } else {
+                let o = l0.owner[k] as usize;
+                let vel = if self.configured && o < self.particles.len() && o < self.motions.len() {
+                    Self::rigid_velocity(&self.motions, &self.particles, o, l0.node_pos(k))
+                } else {
+                    Vector2::zeros()
+                };
+                if k < l0.nu {
+                    vel.x
+                } else {
+                    vel.y
+                }
+            };
+            if k < l0.nu {
+                u[k] = value;
+            } else {
+                v[k - l0.nu] = value;
+            }
+        }
+        let oq = l0.oq();
+        let (mut sum, mut count) = (0.0, 0usize);
+        for c in 0..nx * ny {
+            if l0.active[c] {
+                sum += self.solution[oq + c];
+                count += 1;
+            }
+        }
+        let mean = if count > 0 { sum / count as f64 } else { 0.0 };
+        for c in 0..nx * ny {
+            p[c] = if l0.active[c] {
+                (self.solution[oq + c] - mean) / l0.grid.h
+            } else {
+                0.0
+            };
+        }
+        Ok(())
+    }
+}
+
+fn check_tolerance(tolerance: f64) -> Result<()> {
+    if tolerance.is_finite() && tolerance > 0.0 && tolerance < 1.0 {
+        Ok(())
+    } else {
+        Err(Error::State(format!(
+            "Stokes tolerance {tolerance} must lie in (0, 1)"
+        )))
+    }
+}
+
+fn zero_fixed(level: &Level, x: &mut [f64]) {
+    for k in 0..level.nu + level.nv {
+        if level.flags[k] & FREE == 0 {
+            x[k] = 0.0;
+        }
+    }
+    let oq = level.oq();
+    for c in 0..level.nx * level.ny {
+        if !level.active[c] {
+            x[oq + c] = 0.0;
+        }
+    }
+}
+
+#[inline]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+#[inline]
+fn norm(a: &[f64]) -> f64 {
+    dot(a, a).sqrt()
+}

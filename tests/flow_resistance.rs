@@ -318,3 +318,38 @@ fn velocity_field_is_rigid_inside_and_zero_at_the_walls() {
     assert!(worst < 1e-7, "divergence {worst}");
     assert!(solver.write_fields(&mut u[1..], &mut v, &mut p).is_err());
 }
+
+#[test]
+fn sub_cell_gaps_between_particles_and_to_a_wall_still_converge_and_stay_spd() {
+    // Gaps below one cell are not resolved (the lubrication force is sub-grid; contact forces
+    // keep particles apart), but the solve must converge and R stay symmetric positive definite:
+    // the rigid volume change of cells squeezed between two bodies goes to their fluid
+    // neighbours, and fluid pockets cut off by the gap get their own compatibility condition.
+    let grid = square_box(8, 16.0);
+    let h = grid.h;
+    let mut solver = StokesSolver::new(grid, 2);
+    for gap in [0.8 * h, 0.4 * h, 0.1 * h] {
+        let pair = [
+            Circle::new(Vector2::new(-1.0 - 0.5 * gap, 0.013), 1.0),
+            Circle::new(Vector2::new(1.0 + 0.5 * gap, -0.021), 1.0),
+        ];
+        let mut r = DMatrix::zeros(6, 6);
+        let stats = solver
+            .resistance(&pair, TOLERANCE, 200, &mut r)
+            .expect("near contact");
+        let a = asymmetry(&r);
+        println!("gap {gap:.3}: {stats:?}, asymmetry {a:.1e}");
+        assert!(a < 2e-6 && r.clone().cholesky().is_some(), "{r}");
+        let near_wall = [Circle::new(Vector2::new(0.3, 7.0 - gap), 1.0)];
+        let mut r = DMatrix::zeros(3, 3);
+        solver
+            .resistance(&near_wall, TOLERANCE, 200, &mut r)
+            .expect("near the wall");
+        assert!(
+            asymmetry(&r) < 2e-6 && r.clone().cholesky().is_some(),
+            "{r}"
+        );
+        // Near the top wall, moving towards it costs more than moving along it.
+        assert!(r[(1, 1)] > r[(0, 0)]);
+    }
+}

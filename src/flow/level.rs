@@ -97,6 +97,14 @@ pub(crate) struct Level {
     pub solid_faces: Vec<SolidFace>,
     /// Per-cell factors of the local Vanka systems.
     pub vanka: Vec<f64>,
+    /// Connected component (through free faces) of every active cell; `u32::MAX` if inactive.
+    pub component: Vec<u32>,
+    /// Number of active cells of each component.
+    pub component_size: Vec<usize>,
+    /// Per-component accumulator (sums of a cell field).
+    pub component_sum: Vec<f64>,
+    /// Breadth-first-search queue of the component labelling.
+    queue: Vec<usize>,
 }
 
 impl Level {
@@ -123,6 +131,10 @@ impl Level {
             cut_links: Vec::with_capacity(if finest { perimeter_guess } else { 0 }),
             solid_faces: Vec::with_capacity(if finest { perimeter_guess } else { 0 }),
             vanka: vec![0.0; VANKA_STRIDE * nx * ny],
+            component: vec![u32::MAX; nx * ny],
+            component_size: Vec::with_capacity(16),
+            component_sum: Vec::with_capacity(16),
+            queue: Vec::with_capacity(nx * ny),
         }
     }
 
@@ -280,8 +292,142 @@ impl Level {
                 }
             }
         }
+        // Pass 4 (finest level): an inactive cell whose fixed faces belong to different bodies
+        // (two particles, or a particle and a wall, closer than a cell) has a nonzero rigid net
+        // outflux; that volume change is handed to its active neighbours (the sub-grid gap
+        // flow), so that mass is conserved. It enters as extra `SolidFace` terms of the
+        // neighbours' continuity equations, hence consistently in the loads (eq. F4).
+        if finest {
+            for j in 0..ny {
+                for i in 0..nx {
+                    let c = j * nx + i;
+                    if self.active[c] {
+                        continue;
+                    }
+                    let faces = [
+                        (j * (nx + 1) + i, -1.0, 0u8),
+                        (j * (nx + 1) + i + 1, 1.0, 0u8),
+                        (self.nu + j * nx + i, -1.0, 1u8),
+                        (self.nu + (j + 1) * nx + i, 1.0, 1u8),
+                    ];
+                    let first = owner_of[faces[0].0];
+                    if faces.iter().all(|f| owner_of[f.0] == first) {
+                        continue;
+                    }
+                    let neighbours = [
+                        (i > 0).then(|| c - 1),
+                        (i + 1 < nx).then(|| c + 1),
+                        (j > 0).then(|| c - nx),
+                        (j + 1 < ny).then(|| c + nx),
+                    ];
+                    let count = neighbours
+                        .iter()
+                        .flatten()
+                        .filter(|&&n| self.active[n])
+                        .count();
+                    if count == 0 {
+                        continue;
+                    }
+                    let share = 1.0 / count as f64;
+                    for &n in neighbours.iter().flatten() {
+                        if !self.active[n] {
+                            continue;
+                        }
+                        for &(f, sign, comp) in &faces {
+                            let o = owner_of[f];
+                            if o != WALL {
+                                self.solid_faces.push(SolidFace {
+                                    cell: oq + n,
+                                    sign: sign * share,
+                                    comp,
+                                    point: self.node_pos(f),
+                                    owner: o,
+                                });
+                            }
+                        }
+                    }
+                }
+            }
+        }
         self.owner = owner_of;
+        self.label_components();
         self.factor_vanka();
+    }
+
+    /// Labels the connected components of the active cells (neighbours through a free face). The
+    /// continuity equations of a component have a compatibility condition (their sum is the
+    /// component's net rigid inflow); a pocket of fluid cut off by particles closer than a cell
+    /// has its own, which [`Level::project_compatible`] enforces.
+    fn label_components(&mut self) {
+        let (nx, ny, nu) = (self.nx, self.ny, self.nu);
+        self.component.iter_mut().for_each(|v| *v = u32::MAX);
+        self.component_size.clear();
+        for start in 0..nx * ny {
+            if !self.active[start] || self.component[start] != u32::MAX {
+                continue;
+            }
+            let id = self.component_size.len() as u32;
+            let mut size = 0;
+            self.queue.clear();
+            self.queue.push(start);
+            self.component[start] = id;
+            let mut head = 0;
+            while head < self.queue.len() {
+                let c = self.queue[head];
+                head += 1;
+                size += 1;
+                let (i, j) = (c % nx, c / nx);
+                // (neighbour cell, the face between) for the four directions.
+                let links = [
+                    (i > 0).then(|| (c - 1, j * (nx + 1) + i)),
+                    (i + 1 < nx).then(|| (c + 1, j * (nx + 1) + i + 1)),
+                    (j > 0).then(|| (c - nx, nu + j * nx + i)),
+                    (j + 1 < ny).then(|| (c + nx, nu + (j + 1) * nx + i)),
+                ];
+                for (n, face) in links.into_iter().flatten() {
+                    if self.flags[face] & FREE != 0 && self.component[n] == u32::MAX {
+                        self.component[n] = id;
+                        self.queue.push(n);
+                    }
+                }
+            }
+            self.component_size.push(size);
+        }
+        self.component_sum.clear();
+        self.component_sum.resize(self.component_size.len(), 0.0);
+    }
+
+    /// Stores in `component_sum` the mean of a cell field (offset `oq` in `v`) over each
+    /// component of active cells.
+    pub fn component_means(&mut self, v: &[f64]) {
+        let oq = self.oq();
+        self.component_sum.iter_mut().for_each(|s| *s = 0.0);
+        for (c, &id) in self.component.iter().enumerate() {
+            if id != u32::MAX {
+                self.component_sum[id as usize] += v[oq + c];
+            }
+        }
+        for (s, &n) in self.component_sum.iter_mut().zip(&self.component_size) {
+            *s /= n as f64;
+        }
+    }
+
+    /// Subtracts from a cell field (offset `oq` in `v`) its mean over each component of active
+    /// cells: the projection that makes the continuity right-hand side compatible.
+    pub fn project_compatible(&mut self, v: &mut [f64]) {
+        let oq = self.oq();
+        self.component_sum.iter_mut().for_each(|s| *s = 0.0);
+        for (c, &id) in self.component.iter().enumerate() {
+            if id != u32::MAX {
+                self.component_sum[id as usize] += v[oq + c];
+            }
+        }
+        for (c, &id) in self.component.iter().enumerate() {
+            if id != u32::MAX {
+                let id = id as usize;
+                v[oq + c] -= self.component_sum[id] / self.component_size[id] as f64;
+            }
+        }
     }
 
     /// `y = A x` (eqs. F1, F2 and identity rows).

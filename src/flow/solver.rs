@@ -121,25 +121,11 @@ impl CoarseSolver {
             return;
         }
         let n = self.n;
-        let oq = level.oq();
         let y = &mut self.work;
         y.copy_from_slice(&level.b);
-        // Compatibility: remove the mean of the continuity right-hand side over active cells.
-        let (mut sum, mut count) = (0.0, 0usize);
-        for c in 0..level.nx * level.ny {
-            if level.active[c] {
-                sum += y[oq + c];
-                count += 1;
-            }
-        }
-        if count > 0 {
-            let mean = sum / count as f64;
-            for c in 0..level.nx * level.ny {
-                if level.active[c] {
-                    y[oq + c] -= mean;
-                }
-            }
-        }
+        // Compatibility: remove the mean of the continuity right-hand side over each connected
+        // component of active cells.
+        level.project_compatible(y);
         let a = &self.lu;
         for k in 0..n {
             y.swap(k, self.pivots[k]);
@@ -381,6 +367,9 @@ impl StokesSolver {
             );
             self.rhs[face.cell] -= face.sign * us[face.comp as usize];
         }
+        // Per-component compatibility (only pockets cut off by sub-cell gaps are affected; the
+        // loads account for it through the component-mean pressure, eq. F4).
+        self.levels[0].project_compatible(&mut self.rhs);
     }
 
     /// One multigrid V-cycle on level `l` for `levels[l].b`, starting from `levels[l].x`.
@@ -567,6 +556,7 @@ impl StokesSolver {
         self.build_rhs();
         zero_fixed(&self.levels[0], &mut self.solution);
         let stats = self.gmres(tolerance, max_iterations)?;
+        self.levels[0].component_means(&self.solution);
         let mut q = [0.0; 3];
         for i in 0..particles.len() {
             self.energy_gradient_one(i, &mut q);
@@ -588,6 +578,7 @@ impl StokesSolver {
     fn energy_gradient_one(&self, particle: usize, out: &mut [f64; 3]) {
         *out = [0.0; 3];
         let l0 = &self.levels[0];
+        let oq = l0.oq();
         let x = &self.solution;
         let centre = self.particles[particle].center;
         for link in &l0.cut_links {
@@ -606,7 +597,10 @@ impl StokesSolver {
                 continue;
             }
             let c = face.comp as usize;
-            let s = x[face.cell] * face.sign;
+            // The pressure relative to its component mean: the derivative of the projected
+            // constraint of `build_rhs` (zero change for a compatible component).
+            let component = l0.component[face.cell - oq] as usize;
+            let s = (x[face.cell] - l0.component_sum[component]) * face.sign;
             let r = face.point - centre;
             out[c] -= s;
             out[2] -= s * if c == 0 { -r.y } else { r.x };
@@ -656,6 +650,7 @@ impl StokesSolver {
             }
             zero_fixed(&self.levels[0], &mut self.solution);
             let stats = self.gmres(tolerance, max_iterations)?;
+            self.levels[0].component_means(&self.solution);
             self.warm[col].copy_from_slice(&self.solution);
             self.warm_valid[col] = true;
             total.iterations += stats.iterations;

@@ -777,3 +777,123 @@ impl<'a> LevelView<'a> {
         }
     }
 }
+
+#[cfg(test)]
+#[allow(clippy::needless_range_loop)]
+mod tests {
+    use super::*;
+
+    fn level_with_particle(nx: usize, ny: usize, finest: bool) -> Level {
+        // A 6 x 4 box whatever the resolution.
+        let grid = Grid::centered(nx, ny, 6.0, 4.0);
+        let mut level = Level::new(grid, finest);
+        let bodies = [Body {
+            circle: Circle::new(Vector2::new(0.11, -0.07), 1.0),
+            solid_inside: true,
+        }];
+        level.classify(&bodies, finest);
+        level
+    }
+
+    /// A deterministic pseudo-random vector, zero on fixed nodes and inactive cells.
+    fn field(level: &Level, seed: u64) -> Vec<f64> {
+        let mut state = seed;
+        let mut v: Vec<f64> = (0..level.n)
+            .map(|_| {
+                state = state
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+            })
+            .collect();
+        for k in 0..level.nu + level.nv {
+            if level.flags[k] & FREE == 0 {
+                v[k] = 0.0;
+            }
+        }
+        let oq = level.oq();
+        for c in 0..level.nx * level.ny {
+            if !level.active[c] {
+                v[oq + c] = 0.0;
+            }
+        }
+        v
+    }
+
+    fn dot(a: &[f64], b: &[f64]) -> f64 {
+        a.iter().zip(b).map(|(x, y)| x * y).sum()
+    }
+
+    #[test]
+    fn operator_is_symmetric_on_the_free_unknowns() {
+        // (F1)-(F2) are the optimality conditions of (F3): the saddle-point operator is
+        // symmetric, which makes R symmetric.
+        let level = level_with_particle(24, 16, true);
+        assert!(!level.cut_links.is_empty() && !level.solid_faces.is_empty());
+        let (x, y) = (field(&level, 1), field(&level, 2));
+        let (mut ax, mut ay) = (vec![0.0; level.n], vec![0.0; level.n]);
+        level.apply(&x, &mut ax);
+        level.apply(&y, &mut ay);
+        let (yax, xay) = (dot(&y, &ax), dot(&x, &ay));
+        assert!(
+            (yax - xay).abs() < 1e-12 * yax.abs().max(1.0),
+            "{yax} {xay}"
+        );
+    }
+
+    #[test]
+    fn restriction_is_the_transpose_of_prolongation() {
+        let mut fine = level_with_particle(24, 16, true);
+        let mut coarse = level_with_particle(12, 8, false);
+        // Same box: the coarse grid has twice the spacing.
+        assert_eq!(coarse.grid.h, 2.0 * fine.grid.h);
+        let r = field(&fine, 3);
+        let xc = field(&coarse, 4);
+        fine.r.copy_from_slice(&r);
+        restrict(&fine, &mut coarse);
+        let lhs = dot(&coarse.b, &xc);
+        coarse.x.copy_from_slice(&xc);
+        fine.x.iter_mut().for_each(|v| *v = 0.0);
+        prolong_add(&coarse, &mut fine);
+        let rhs = dot(&r, &fine.x);
+        assert!(
+            (lhs - rhs).abs() < 1e-12 * lhs.abs().max(1.0),
+            "{lhs} {rhs}"
+        );
+    }
+
+    #[test]
+    fn vanka_sweeps_reduce_the_residual() {
+        let mut level = level_with_particle(24, 16, true);
+        level.b = field(&level, 5);
+        level.x.iter_mut().for_each(|v| *v = 0.0);
+        level.residual();
+        let r0 = dot(&level.r, &level.r).sqrt();
+        for _ in 0..20 {
+            level.vanka_sweep(false, 1.0);
+            level.vanka_sweep(true, 1.0);
+        }
+        level.residual();
+        let r1 = dot(&level.r, &level.r).sqrt();
+        // Not a solver on its own (the compatibility of b is not enforced), but a smoother.
+        assert!(r1 < 0.5 * r0, "{r0} -> {r1}");
+    }
+
+    #[test]
+    fn crossings_are_on_the_surface_and_nodes_classified() {
+        let level = level_with_particle(24, 16, true);
+        let circle = Circle::new(Vector2::new(0.11, -0.07), 1.0);
+        for link in &level.cut_links {
+            assert!(circle.signed_distance(link.point).abs() < 1e-12);
+            assert!(link.inv_theta >= 1.0 && link.inv_theta <= 1.0 / THETA_MIN);
+            assert!(!circle.contains(level.node_pos(link.row)));
+        }
+        for k in 0..level.nu + level.nv {
+            let inside = circle.contains(level.node_pos(k));
+            if inside {
+                assert_eq!(level.flags[k] & FREE, 0);
+                assert_eq!(level.owner[k], 0);
+            }
+        }
+    }
+}

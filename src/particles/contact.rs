@@ -1,0 +1,169 @@
+//! Short-range repulsive contact forces (nondimensional).
+//!
+//! The model is Glowinski et al.'s (1999, J. Comput. Phys. 169, eq. (2.6)) short-range repulsion,
+//! written with the gap `g` between two surfaces instead of the centre distance:
+//!
+//! ```text
+//! F(g) = kappa ((rho - g) / rho)^2   for g < rho,     F(g) = 0 otherwise,
+//! ```
+//!
+//! acting along the line of centres (particle-particle, equal and opposite) or along the wall
+//! normal (particle-wall, the wall treated as a mirror particle). `rho` is the range, by default
+//! two grid cells, so the force only acts where the grid no longer resolves the gap; `kappa` is in
+//! units of the DEP force scale `eps_f E0^2 a` (the whole force is multiplied by `(E0/E_ref)^2`
+//! with the rest of the loads, so the balance between DEP attraction and contact repulsion does
+//! not depend on the amplitude). With the default `kappa = 8` a DEP attraction of `0.5 eps_f E0^2 a`
+//! (a close pair with |K| near 0.8) is balanced at `g = 0.75 rho`, i.e. 1.5 cells.
+//!
+//! The force alone does not guarantee non-overlap for arbitrarily large steps; the time stepper
+//! does, by moving each particle at most a fraction (< 1/2) of its smallest gap per step
+//! (`solver.max_gap_fraction`), so gaps can shrink only geometrically and stay positive.
+
+use crate::geometry::Circle;
+use crate::particles::BoxDomain;
+use nalgebra::Vector3;
+
+/// Parameters of the contact force (nondimensional).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ContactModel {
+    /// Range `rho`: the force acts when a gap is below it.
+    pub range: f64,
+    /// Strength `kappa` at zero gap, in units of the DEP force scale `eps_f E0^2 a`.
+    pub stiffness: f64,
+}
+
+/// What the contact phase found.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ContactReport {
+    /// Number of particle-particle and particle-wall pairs within range.
+    pub active: usize,
+    /// Largest `|dF/dg|` over the active pairs (for the stability limit of the time step).
+    pub max_stiffness: f64,
+}
+
+impl ContactModel {
+    /// Default range in grid cells.
+    pub const DEFAULT_RANGE_CELLS: f64 = 2.0;
+    /// Default strength in units of the DEP force scale.
+    pub const DEFAULT_STIFFNESS: f64 = 8.0;
+
+    /// The default model on a grid of spacing `h`: range 2 h, strength 8.
+    pub fn for_grid(h: f64) -> Self {
+        ContactModel {
+            range: Self::DEFAULT_RANGE_CELLS * h,
+            stiffness: Self::DEFAULT_STIFFNESS,
+        }
+    }
+
+    /// Force magnitude and `dF/dg` (<= 0) at gap `g`. A negative gap (never reached by the stepper)
+    /// gets the zero-gap force and stiffness continued linearly so that the result stays finite.
+    #[inline]
+    pub fn magnitude(&self, g: f64) -> (f64, f64) {
+        if g >= self.range {
+            return (0.0, 0.0);
+        }
+        let s = (self.range - g) / self.range;
+        (
+            self.stiffness * s * s,
+            -2.0 * self.stiffness * s / self.range,
+        )
+    }
+
+    /// Adds the contact force and torque (zero: central forces) on every particle to `out`
+    /// (`(Fx, Fy, T)` per particle) and reports the active pairs.
+    pub fn accumulate(
+        &self,
+        circles: &[Circle],
+        domain: &BoxDomain,
+        out: &mut [Vector3<f64>],
+    ) -> ContactReport {
+        debug_assert_eq!(circles.len(), out.len());
+        let mut report = ContactReport::default();
+        let mut note = |stiff: f64| {
+            report.active += 1;
+            report.max_stiffness = report.max_stiffness.max(stiff.abs());
+        };
+        for (i, c) in circles.iter().enumerate() {
+            // Walls: x = -W/2 pushes +x, x = +W/2 pushes -x, likewise in y.
+            let walls = [
+                (c.center.x + domain.half_width - c.radius, 0usize, 1.0),
+                (domain.half_width - c.center.x - c.radius, 0, -1.0),
+                (c.center.y + domain.half_height - c.radius, 1, 1.0),
+                (domain.half_height - c.center.y - c.radius, 1, -1.0),
+            ];
+            for (g, axis, sign) in walls {
+                let (f, k) = self.magnitude(g);
+                if f > 0.0 {
+                    out[i][axis] += sign * f;
+                    note(k);
+                }
+            }
+            for (j, d) in circles.iter().enumerate().skip(i + 1) {
+                let r = d.center - c.center;
+                let dist = r.norm();
+                let g = dist - c.radius - d.radius;
+                let (f, k) = self.magnitude(g);
+                if f > 0.0 && dist > 0.0 {
+                    let n = r / dist; // from i to j: i is pushed along -n, j along +n
+                    out[i][0] -= f * n.x;
+                    out[i][1] -= f * n.y;
+                    out[j][0] += f * n.x;
+                    out[j][1] += f * n.y;
+                    note(k);
+                }
+            }
+        }
+        report
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Vector2;
+
+    #[test]
+    fn force_law_and_range() {
+        let m = ContactModel {
+            range: 0.2,
+            stiffness: 8.0,
+        };
+        assert_eq!(m.magnitude(0.2), (0.0, 0.0));
+        assert_eq!(m.magnitude(0.5), (0.0, 0.0));
+        let (f0, k0) = m.magnitude(0.0);
+        assert!((f0 - 8.0).abs() < 1e-15 && (k0 + 80.0).abs() < 1e-12);
+        let (f, _) = m.magnitude(0.1);
+        assert!((f - 2.0).abs() < 1e-14);
+        // dF/dg against a central difference.
+        let (_, k) = m.magnitude(0.05);
+        let fd = (m.magnitude(0.05 + 1e-7).0 - m.magnitude(0.05 - 1e-7).0) / 2e-7;
+        assert!((k - fd).abs() < 1e-6 * fd.abs());
+    }
+
+    #[test]
+    fn pair_and_wall_forces_are_repulsive_and_balanced() {
+        let m = ContactModel {
+            range: 0.2,
+            stiffness: 8.0,
+        };
+        let domain = BoxDomain {
+            half_width: 10.0,
+            half_height: 10.0,
+        };
+        let c = [
+            Circle::new(Vector2::new(0.0, 0.0), 1.0),
+            Circle::new(Vector2::new(0.06, 2.08), 1.0),
+            Circle::new(Vector2::new(8.95, -8.9), 1.0),
+        ];
+        let mut out = [Vector3::zeros(); 3];
+        let rep = m.accumulate(&c, &domain, &mut out);
+        assert_eq!(rep.active, 3); // one pair, two walls of particle 2
+        assert!((out[0] + out[1]).norm() < 1e-15, "action = reaction");
+        assert!(out[1][1] > 0.0 && out[0][1] < 0.0, "pushed apart");
+        assert!(
+            out[2][0] < 0.0 && out[2][1] > 0.0,
+            "pushed away from the corner"
+        );
+        assert_eq!(out[0][2], 0.0);
+    }
+}

@@ -1,0 +1,472 @@
+//! [`ElectricSolver`]: the complex potential on a fixed grid for moving particles, with every
+//! workspace allocated once (docs/electric.md).
+
+use super::assembly::{Discretisation, Scheme, C64};
+use super::multigrid::Multigrid;
+use super::stress::{self, DepLoad, StressWindow};
+use crate::error::{Error, Result};
+use crate::geometry::Circle;
+use crate::grid::Grid;
+use crate::stats::SolveStats;
+use nalgebra::Vector2;
+use std::sync::Arc;
+
+const ZERO: C64 = C64 { re: 0.0, im: 0.0 };
+
+/// A potential prescribed on the outer boundary, as a function of the boundary point (nondim).
+pub type BoundaryPotential = Arc<dyn Fn(Vector2<f64>) -> C64 + Send + Sync>;
+
+/// Outer boundary condition of the electric problem.
+#[derive(Clone)]
+pub enum ElectricBoundary {
+    /// The electrode box: `phi~ = +-V/2` on `y = +-H/2` with `V = E0 H` (E0 = 1), so the applied
+    /// field `E = -grad phi~` has unit amplitude along `-y`; insulating walls `x = +-W/2`.
+    ElectrodeBox,
+    /// A prescribed potential on the whole outer boundary (for tests against exact solutions).
+    Dirichlet(BoundaryPotential),
+}
+
+impl std::fmt::Debug for ElectricBoundary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ElectricBoundary::ElectrodeBox => write!(f, "ElectrodeBox"),
+            ElectricBoundary::Dirichlet(_) => write!(f, "Dirichlet(<potential>)"),
+        }
+    }
+}
+
+/// Sharp-interface solver of `div(eps~ grad phi~) = 0` for a set of circular particles.
+///
+/// ```
+/// use acdep::electric::{ElectricBoundary, ElectricSolver, DepLoad};
+/// use acdep::geometry::Circle;
+/// use acdep::grid::Grid;
+/// use nalgebra::{Complex, Vector2};
+/// let grid = Grid::centered(80, 80, 20.0, 20.0); // 4 cells per radius
+/// let mut solver = ElectricSolver::new(grid, ElectricBoundary::ElectrodeBox);
+/// let particles = [Circle::new(Vector2::new(0.0, -1.5), 1.0), Circle::new(Vector2::new(0.0, 1.5), 1.0)];
+/// let ratio = [Complex::new(3.0, 0.0); 2]; // K = 0.5
+/// let stats = solver.solve(&particles, &ratio, 1e-8, 200).unwrap();
+/// assert!(stats.relative_residual <= 1e-8);
+/// let mut loads = [DepLoad::default(); 2];
+/// solver.dep_loads(&particles, &mut loads);
+/// assert!(loads[0].force.y > 0.0 && loads[1].force.y < 0.0); // a like pair attracts along E
+/// ```
+pub struct ElectricSolver {
+    grid: Grid,
+    boundary: ElectricBoundary,
+    scheme: Scheme,
+    window: StressWindow,
+    disc: Discretisation,
+    mg: Multigrid,
+    /// Wall values of the Dirichlet faces: x walls (left then right, `ny` each), y walls
+    /// (bottom then top, `nx` each).
+    wall_x: Vec<C64>,
+    wall_y: Vec<C64>,
+    rhs: Vec<C64>,
+    phi: Vec<C64>,
+    work: [Vec<C64>; 8],
+    /// Statistics of the last solve.
+    last: SolveStats,
+    solved: bool,
+    operator_applications: usize,
+}
+
+impl std::fmt::Debug for ElectricSolver {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ElectricSolver")
+            .field("grid", &self.grid)
+            .field("boundary", &self.boundary)
+            .field("scheme", &self.scheme)
+            .field("last", &self.last)
+            .finish()
+    }
+}
+
+impl ElectricSolver {
+    /// A solver for `grid` (nondimensional, unit length = particle radius scale), allocating
+    /// every workspace.
+    pub fn new(grid: Grid, boundary: ElectricBoundary) -> Self {
+        let n = grid.cell_count();
+        let (dx, dy) = match boundary {
+            ElectricBoundary::ElectrodeBox => (false, true),
+            ElectricBoundary::Dirichlet(_) => (true, true),
+        };
+        let mut wall_x = vec![ZERO; 2 * grid.ny];
+        let mut wall_y = vec![ZERO; 2 * grid.nx];
+        match &boundary {
+            ElectricBoundary::ElectrodeBox => {
+                // phi~ = -V/2 at y = -H/2, +V/2 at y = +H/2, V = E0 H with E0 = 1.
+                let half = 0.5 * grid.height();
+                for i in 0..grid.nx {
+                    wall_y[i] = C64::new(-half, 0.0);
+                    wall_y[grid.nx + i] = C64::new(half, 0.0);
+                }
+            }
+            ElectricBoundary::Dirichlet(f) => {
+                for j in 0..grid.ny {
+                    let y = grid.y_center(j);
+                    wall_x[j] = f(Vector2::new(grid.x_min, y));
+                    wall_x[grid.ny + j] = f(Vector2::new(grid.x_max(), y));
+                }
+                for i in 0..grid.nx {
+                    let x = grid.x_center(i);
+                    wall_y[i] = f(Vector2::new(x, grid.y_min));
+                    wall_y[grid.nx + i] = f(Vector2::new(x, grid.y_max()));
+                }
+            }
+        }
+        ElectricSolver {
+            grid,
+            boundary,
+            scheme: Scheme::default(),
+            window: StressWindow::default(),
+            disc: Discretisation::new(grid),
+            mg: Multigrid::new(grid.nx, grid.ny, dx, dy),
+            wall_x,
+            wall_y,
+            rhs: vec![ZERO; n],
+            phi: vec![ZERO; n],
+            work: std::array::from_fn(|_| vec![ZERO; n]),
+            last: SolveStats::default(),
+            solved: false,
+            operator_applications: 0,
+        }
+    }
+
+    /// The grid.
+    pub fn grid(&self) -> &Grid {
+        &self.grid
+    }
+
+    /// Chooses the interface treatment (default [`Scheme::TangentialCorrection`]); takes effect
+    /// at the next solve.
+    pub fn set_scheme(&mut self, scheme: Scheme) {
+        self.scheme = scheme;
+    }
+
+    /// Chooses the weight window of the Maxwell-stress integration (see [`StressWindow`]).
+    pub fn set_stress_window(&mut self, window: StressWindow) {
+        self.window = window;
+    }
+
+    /// Solves for the potential of `particles` with complex permittivity ratios
+    /// `permittivity_ratio[k] = eps~_k / eps~_f` at unit field amplitude, starting from the last
+    /// solution, to `||b - A phi|| <= tolerance ||b||`.
+    pub fn solve(
+        &mut self,
+        particles: &[Circle],
+        permittivity_ratio: &[C64],
+        tolerance: f64,
+        max_iterations: usize,
+    ) -> Result<SolveStats> {
+        self.check_input(particles, permittivity_ratio, tolerance)?;
+        self.assemble(particles, permittivity_ratio);
+        let stats = self.iterate(tolerance, max_iterations)?;
+        self.last = stats;
+        self.solved = true;
+        Ok(stats)
+    }
+
+    fn check_input(&self, particles: &[Circle], ratios: &[C64], tolerance: f64) -> Result<()> {
+        if particles.len() != ratios.len() {
+            return Err(Error::State(format!(
+                "{} particles but {} permittivity ratios",
+                particles.len(),
+                ratios.len()
+            )));
+        }
+        if !(tolerance.is_finite() && tolerance > 0.0) {
+            return Err(Error::State(format!(
+                "electric tolerance {tolerance} must be a finite number > 0"
+            )));
+        }
+        let g = &self.grid;
+        for (k, (c, e)) in particles.iter().zip(ratios).enumerate() {
+            if !(e.re.is_finite() && e.im.is_finite() && e.re > 0.0) {
+                return Err(Error::State(format!(
+                    "particle {k}: permittivity ratio {e} must be finite with a positive real part"
+                )));
+            }
+            let finite = c.center.x.is_finite() && c.center.y.is_finite() && c.radius.is_finite();
+            if !finite
+                || c.radius <= 0.0
+                || c.center.x - c.radius <= g.x_min
+                || c.center.x + c.radius >= g.x_max()
+                || c.center.y - c.radius <= g.y_min
+                || c.center.y + c.radius >= g.y_max()
+            {
+                return Err(Error::State(format!(
+                    "particle {k} (centre {:?}, radius {}) must lie inside the domain",
+                    c.center, c.radius
+                )));
+            }
+            for (m, o) in particles.iter().enumerate().take(k) {
+                if c.gap(o) <= 0.0 {
+                    return Err(Error::State(format!("particles {m} and {k} overlap")));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn assemble(&mut self, particles: &[Circle], ratios: &[C64]) {
+        let (dx, dy) = match self.boundary {
+            ElectricBoundary::ElectrodeBox => (false, true),
+            ElectricBoundary::Dirichlet(_) => (true, true),
+        };
+        self.disc.assemble(particles, ratios, self.scheme, dx, dy);
+        self.mg.set_operator(&self.disc.ax, &self.disc.ay);
+        // b = sum over Dirichlet wall faces of a_wall phi_wall (eq. E5).
+        let g = self.grid;
+        let (nx, ny) = (g.nx, g.ny);
+        self.rhs.iter_mut().for_each(|v| *v = ZERO);
+        for j in 0..ny {
+            self.rhs[g.index(0, j)] += self.disc.ax[j * (nx + 1)] * self.wall_x[j];
+            self.rhs[g.index(nx - 1, j)] += self.disc.ax[j * (nx + 1) + nx] * self.wall_x[ny + j];
+        }
+        for i in 0..nx {
+            self.rhs[g.index(i, 0)] += self.disc.ay[i] * self.wall_y[i];
+            self.rhs[g.index(i, ny - 1)] += self.disc.ay[ny * nx + i] * self.wall_y[nx + i];
+        }
+    }
+
+    /// Preconditioned Krylov iteration: COCG for the symmetric ghost-fluid operator, BiCGStab
+    /// when tangential corrections make it non-symmetric. Both are preconditioned by one V-cycle.
+    fn iterate(&mut self, tolerance: f64, max_iterations: usize) -> Result<SolveStats> {
+        let b_norm = norm(&self.rhs);
+        if b_norm == 0.0 {
+            self.phi.iter_mut().for_each(|v| *v = ZERO);
+            return Ok(SolveStats {
+                iterations: 0,
+                relative_residual: 0.0,
+            });
+        }
+        let symmetric = self.disc.corrections.is_empty();
+        let stats = if symmetric {
+            self.cocg(b_norm, tolerance, max_iterations)
+        } else {
+            self.bicgstab(b_norm, tolerance, max_iterations)
+        };
+        if !stats.relative_residual.is_finite()
+            || self
+                .phi
+                .iter()
+                .any(|v| !v.re.is_finite() || !v.im.is_finite())
+        {
+            self.phi.iter_mut().for_each(|v| *v = ZERO);
+            self.solved = false;
+            return Err(Error::Solver(
+                "electric solve produced a non-finite value".into(),
+            ));
+        }
+        if stats.relative_residual > tolerance {
+            return Err(Error::Solver(format!(
+                "electric solve reached relative residual {:.3e} after {} iterations, tolerance {:.3e}",
+                stats.relative_residual, stats.iterations, tolerance
+            )));
+        }
+        Ok(stats)
+    }
+
+    fn residual_into(&mut self, w: usize) {
+        let out = &mut self.work[w];
+        self.disc.apply(&self.phi, out);
+        for (o, b) in out.iter_mut().zip(&self.rhs) {
+            *o = *b - *o;
+        }
+        self.operator_applications += 1;
+    }
+
+    fn cocg(&mut self, b_norm: f64, tol: f64, max_it: usize) -> SolveStats {
+        // work: 0 r, 1 z, 2 p, 3 q
+        self.residual_into(0);
+        let mut res = norm(&self.work[0]) / b_norm;
+        if res <= tol {
+            return SolveStats {
+                iterations: 0,
+                relative_residual: res,
+            };
+        }
+        let [r, z, p, q, ..] = &mut self.work;
+        self.mg.apply(r, z);
+        p.copy_from_slice(z);
+        let mut rho = dot_u(r, z);
+        let mut it = 0;
+        while it < max_it {
+            it += 1;
+            self.disc.apply(p, q);
+            let pq = dot_u(p, q);
+            if pq.norm() == 0.0 || rho.norm() == 0.0 {
+                break;
+            }
+            let alpha = rho / pq;
+            for k in 0..self.phi.len() {
+                self.phi[k] += alpha * p[k];
+                r[k] -= alpha * q[k];
+            }
+            res = norm(r) / b_norm;
+            if res <= tol {
+                break;
+            }
+            self.mg.apply(r, z);
+            let rho_new = dot_u(r, z);
+            let beta = rho_new / rho;
+            rho = rho_new;
+            for k in 0..p.len() {
+                p[k] = z[k] + beta * p[k];
+            }
+        }
+        self.operator_applications += it;
+        SolveStats {
+            iterations: it,
+            relative_residual: res,
+        }
+    }
+
+    fn bicgstab(&mut self, b_norm: f64, tol: f64, max_it: usize) -> SolveStats {
+        // work: 0 r, 1 r_hat, 2 p, 3 v, 4 p_hat, 5 s_hat, 6 t
+        self.residual_into(0);
+        let mut res = norm(&self.work[0]) / b_norm;
+        if res <= tol {
+            return SolveStats {
+                iterations: 0,
+                relative_residual: res,
+            };
+        }
+        let [r, r_hat, p, v, p_hat, s_hat, t, _] = &mut self.work;
+        r_hat.copy_from_slice(r);
+        p.iter_mut().for_each(|x| *x = ZERO);
+        v.iter_mut().for_each(|x| *x = ZERO);
+        let one = C64::new(1.0, 0.0);
+        let (mut rho, mut alpha, mut omega) = (one, one, one);
+        let mut it = 0;
+        while it < max_it {
+            it += 1;
+            let rho_new = dot_c(r_hat, r);
+            if rho_new.norm() == 0.0 {
+                // Breakdown: restart with the current residual as shadow.
+                r_hat.copy_from_slice(r);
+                rho = one;
+                alpha = one;
+                omega = one;
+                p.iter_mut().for_each(|x| *x = ZERO);
+                v.iter_mut().for_each(|x| *x = ZERO);
+                continue;
+            }
+            let beta = (rho_new / rho) * (alpha / omega);
+            rho = rho_new;
+            for k in 0..p.len() {
+                p[k] = r[k] + beta * (p[k] - omega * v[k]);
+            }
+            self.mg.apply(p, p_hat);
+            self.disc.apply(p_hat, v);
+            let rv = dot_c(r_hat, v);
+            if rv.norm() == 0.0 {
+                break;
+            }
+            alpha = rho / rv;
+            // s overwrites r.
+            for k in 0..r.len() {
+                r[k] -= alpha * v[k];
+                self.phi[k] += alpha * p_hat[k];
+            }
+            res = norm(r) / b_norm;
+            if res <= tol {
+                break;
+            }
+            self.mg.apply(r, s_hat);
+            self.disc.apply(s_hat, t);
+            let tt = dot_c(t, t);
+            omega = if tt.norm() > 0.0 {
+                dot_c(t, r) / tt
+            } else {
+                ZERO
+            };
+            for k in 0..r.len() {
+                self.phi[k] += omega * s_hat[k];
+                r[k] -= omega * t[k];
+            }
+            res = norm(r) / b_norm;
+            if res <= tol || omega.norm() == 0.0 {
+                break;
+            }
+        }
+        self.operator_applications += 2 * it;
+        SolveStats {
+            iterations: it,
+            relative_residual: res,
+        }
+    }
+
+    /// Forgets the last solution: the next solve starts from zero (a cold start).
+    pub fn reset(&mut self) {
+        self.phi.iter_mut().for_each(|v| *v = ZERO);
+        self.solved = false;
+    }
+
+    /// Applies the discrete operator once to the current potential (for work-unit benchmarks).
+    pub fn apply_operator_once(&mut self) {
+        self.residual_into(7);
+    }
+
+    /// Cell values of the potential `phi~` (nondimensional, units `E0 a`), index `j nx + i`.
+    pub fn potential(&self) -> &[C64] {
+        &self.phi
+    }
+
+    /// Medium of every cell: 0 fluid, `k + 1` inside particle `k` (as last assembled).
+    pub fn media(&self) -> &[u32] {
+        &self.disc.medium
+    }
+
+    /// Statistics of the last solve.
+    pub fn last_stats(&self) -> SolveStats {
+        self.last
+    }
+
+    /// `|E|^2` at every cell centre (central differences of the potential, one-sided next to an
+    /// interface or a wall), units `E0^2`.
+    pub fn field_magnitude_squared(&self, out: &mut [f64]) {
+        let g = self.grid;
+        for j in 0..g.ny {
+            for i in 0..g.nx {
+                let e = stress::cell_field(&g, &self.phi, &self.disc.medium, i, j);
+                out[g.index(i, j)] = e[0].norm_sqr() + e[1].norm_sqr();
+            }
+        }
+    }
+
+    /// Time-averaged DEP force and torque on each particle (units `eps_f E0^2 a`, `eps_f E0^2 a^2`,
+    /// unit amplitude) from the Maxwell stress of the last solution (see [`stress`]).
+    pub fn dep_loads(&self, particles: &[Circle], out: &mut [DepLoad]) {
+        for (k, o) in out.iter_mut().enumerate().take(particles.len()) {
+            *o = if self.solved {
+                stress::maxwell_load(
+                    &self.grid,
+                    &self.phi,
+                    &self.disc.medium,
+                    particles,
+                    k,
+                    &self.window,
+                )
+            } else {
+                DepLoad::default()
+            };
+        }
+    }
+}
+
+fn norm(v: &[C64]) -> f64 {
+    v.iter().map(|x| x.norm_sqr()).sum::<f64>().sqrt()
+}
+
+/// Unconjugated bilinear form `x^T y` (COCG).
+fn dot_u(x: &[C64], y: &[C64]) -> C64 {
+    x.iter().zip(y).map(|(a, b)| a * b).sum()
+}
+
+/// Conjugated inner product `x^H y` (BiCGStab).
+fn dot_c(x: &[C64], y: &[C64]) -> C64 {
+    x.iter().zip(y).map(|(a, b)| a.conj() * b).sum()
+}

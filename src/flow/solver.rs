@@ -168,6 +168,25 @@ struct Krylov {
 /// warm starts for `3 max_particles` resistance columns) is allocated in [`StokesSolver::new`]; a
 /// solve allocates nothing (the lists of cut links grow only when a configuration has more
 /// surface than any before it).
+///
+/// ```
+/// use acdep::flow::{mobility, StokesSolver};
+/// use acdep::geometry::Circle;
+/// use acdep::grid::Grid;
+/// use nalgebra::{DMatrix, Vector2};
+///
+/// // A unit particle (8 cells per radius) in an 8 a x 8 a closed box.
+/// let mut solver = StokesSolver::new(Grid::centered(64, 64, 8.0, 8.0), 1);
+/// let particle = [Circle::new(Vector2::new(0.5, 0.0), 1.0)];
+/// let mut r = DMatrix::zeros(3, 3);
+/// let stats = solver.resistance(&particle, 1e-8, 100, &mut r).unwrap();
+/// assert!(stats.relative_residual <= 1e-8);
+/// assert!((&r - r.transpose()).norm() < 1e-6 * r.norm()); // symmetric
+/// // Velocity of the particle under a unit force along x (nondimensional).
+/// let mut v = [0.0; 3];
+/// mobility(&r, &[1.0, 0.0, 0.0], &mut v).unwrap();
+/// assert!(v[0] > 0.0 && v[0] < 1.0);
+/// ```
 pub struct StokesSolver {
     grid: Grid,
     max_particles: usize,
@@ -730,6 +749,20 @@ impl StokesSolver {
             };
         }
         Ok(())
+    }
+}
+
+impl std::fmt::Debug for StokesSolver {
+    /// A summary (the workspaces are large): grid, levels, capacity and current particles.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("StokesSolver")
+            .field("grid", &self.grid)
+            .field("levels", &self.levels.len())
+            .field("max_particles", &self.max_particles)
+            .field("particles", &self.particles)
+            .field("container", &self.container)
+            .field("unknowns", &self.rhs.len())
+            .finish_non_exhaustive()
     }
 }
 

@@ -18,28 +18,25 @@
 //!   It vanishes for real K (the induced dipole is then parallel to the local field), as the
 //!   reference tables state.
 
-use nalgebra::{Complex, Vector2, Vector3};
+use crate::geometry::Circle;
+use nalgebra::{Complex, Vector3};
 use std::f64::consts::PI;
 
 /// Adds the pairwise point-dipole DEP force and torque on every particle to `out`
 /// (`(Fx, Fy, T)` per particle), for unit applied peak field along y.
-pub fn add_pair_loads(
-    centers: &[Vector2<f64>],
-    radii: &[f64],
-    cm: &[Complex<f64>],
-    out: &mut [Vector3<f64>],
-) {
-    let n = centers.len();
+pub fn add_pair_loads(circles: &[Circle], cm: &[Complex<f64>], out: &mut [Vector3<f64>]) {
+    let n = circles.len();
     for i in 0..n {
         for j in (i + 1)..n {
-            let r = centers[j] - centers[i];
+            let r = circles[j].center - circles[i].center;
             let d2 = r.norm_squared();
             let d = d2.sqrt();
             if d == 0.0 {
                 continue;
             }
             let (sx, sy) = (r.x / d, r.y / d);
-            let a2a2 = radii[i] * radii[i] * radii[j] * radii[j];
+            let (ai, aj) = (circles[i].radius, circles[j].radius);
+            let a2a2 = ai * ai * aj * aj;
             let c = 2.0 * PI * a2a2 * (cm[i] * cm[j].conj()).re / (d2 * d);
             let fx = -c * sx * (3.0 * sy * sy - sx * sx);
             let fy = -c * sy * (sy * sy - 3.0 * sx * sx);
@@ -59,6 +56,7 @@ pub fn add_pair_loads(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::Vector2;
 
     /// The polar form of issue 2 item 2: F_r = -C cos 2 theta, F_theta = -C sin 2 theta, with
     /// r^ = (sin t, cos t) and theta^ = (cos t, -sin t) for the angle t from the field axis y.
@@ -71,9 +69,10 @@ mod tests {
             let t = deg.to_radians();
             let rhat = Vector2::new(t.sin(), t.cos());
             let that = Vector2::new(t.cos(), -t.sin());
-            let c = [Vector2::new(0.3, -0.2), Vector2::new(0.3, -0.2) + d * rhat];
+            let c0 = Vector2::new(0.3, -0.2);
+            let c = [Circle::new(c0, 1.0), Circle::new(c0 + d * rhat, 1.0)];
             let mut out = [Vector3::zeros(); 2];
-            add_pair_loads(&c, &[1.0, 1.0], &[k1, k2], &mut out);
+            add_pair_loads(&c, &[k1, k2], &mut out);
             let cc = 2.0 * PI * (k1 * k2.conj()).re / d.powi(3);
             let f2 = Vector2::new(out[1][0], out[1][1]);
             assert!(
@@ -90,10 +89,13 @@ mod tests {
 
     #[test]
     fn real_k_has_no_torque_and_like_pairs_attract_along_the_field() {
-        let c = [Vector2::new(0.0, -1.5), Vector2::new(0.0, 1.5)];
+        let c = [
+            Circle::new(Vector2::new(0.0, -1.5), 1.0),
+            Circle::new(Vector2::new(0.0, 1.5), 1.0),
+        ];
         let mut out = [Vector3::zeros(); 2];
         let k = Complex::new(0.5, 0.0);
-        add_pair_loads(&c, &[1.0, 1.0], &[k, k], &mut out);
+        add_pair_loads(&c, &[k, k], &mut out);
         assert_eq!(out[0][2], 0.0);
         assert!(out[1][1] < 0.0 && out[0][1] > 0.0);
         // Against the reference's point-dipole value at d = 3: F_r = -2 pi 0.25 / 27.

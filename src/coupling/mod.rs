@@ -11,39 +11,60 @@
 //! 4. **mobility**: velocities and angular velocities from the force and torque balance
 //!    `R V = F_DEP + F_contact` (the grand resistance matrix `R`, reused while the particles have
 //!    hardly moved),
-//! 5. **advance**: positions and orientations by a second-order explicit scheme,
+//! 5. **advance**: positions and orientations, second order in the DEP-driven motion,
 //!
 //! with an adaptive step. See `docs/dynamics.md` for the equations and the verification.
 //!
 //! ## Time integration
-//! Inertia is negligible (Stokes numbers ~1e-5), so the state is just the configuration `x` and
-//! the motion is `dx/dt = s(t) v(x; f)` with `s = (E0 / E_ref)^2` and `v` the velocity at unit
-//! amplitude `E_ref` and frequency `f` (DEP and contact forces both scale with `E0^2`; the
-//! mobility does not depend on the field). In the field-weighted time `tau = int s dt` this is the
-//! autonomous `dx/dtau = v(x; f)`, which we integrate with the variable-step second-order
-//! Adams–Bashforth formula
-//! `x_{n+1} = x_n + dtau_n [(1 + r/2) v_n - (r/2) v_{n-1}]`, `r = dtau_n / dtau_{n-1}`,
-//! one load evaluation per step. A change of amplitude alone changes only `dtau = s dt`, so it
-//! keeps the history; the first step and every step after a change of frequency (a new `v`) use
-//! Heun's method (explicit trapezoid, two evaluations), so every step is second order.
+//! Inertia is negligible (Stokes numbers ~1e-5), so the state is the configuration `x` (centres
+//! and angles) and `R(x) dx/dt = s(t) [F_e(x; f) + F_c(x)]`, with `s = (E0 / E_ref)^2`, `F_e` the
+//! DEP loads and `F_c` the contact forces at unit amplitude `E_ref` (the contact stiffness is
+//! scaled with the DEP force scale, so both scale with `E0^2`; `R` does not depend on the field).
+//! In the field-weighted time `tau = int s dt` this is autonomous, `R dx/dtau = F_e + F_c`, and a
+//! change of amplitude alone only changes `dtau = s dt`. Each step is an IMEX scheme:
+//!
+//! ```text
+//! (R_n + dtau K_n) dx = dtau [R_n w + F_c,n],   w = (1 + r/2) v_n - (r/2) v_{n-1},   r = dtau/dtau_{n-1}
+//! ```
+//!
+//! with `v = R^-1 F_e` the DEP-driven velocity, integrated by the variable-step second-order
+//! Adams–Bashforth formula (`w`), and the stiff short-range contact treated linearly implicitly
+//! (backward Euler with `K = -dF_c/dx`, the normal contact stiffness, positive semi-definite, so
+//! `R + dtau K` is SPD). Without an active contact `K = 0` and the step is plain AB2, one load
+//! evaluation per step. The contact term is first-order accurate, which only affects how a pair
+//! settles on its contact gap; it removes the stability limit `dtau < ~1/(k_c R^-1)` that an
+//! explicit treatment of a contact would impose for as long as two particles touch. The first step
+//! and the first step after a change of frequency (which changes `F_e`) have no valid history and
+//! use `w = v_n` (IMEX Euler) with half the admissible step.
 //!
 //! ## Adaptive step
 //! `dtau` is the largest value such that (i) no particle centre moves more than
 //! `solver.max_displacement_cells` grid spacings, nor a surface point by rotation; (ii) no particle
 //! moves more than `solver.max_gap_fraction` of its current smallest gap (to a wall or another
 //! particle), so gaps shrink at most geometrically and never close; (iii) it is below the
-//! stability limits `0.5 / lambda` with `lambda` the secant estimate `|v_n - v_{n-1}| / |x_n - x_{n-1}|`
-//! of the Jacobian of `v`, and `0.2 / (2 k_c m)` with `k_c` the largest contact stiffness and `m`
-//! the largest self-mobility; (iv) it at most doubles from one step to the next; (v)
-//! `dt = dtau / s` is at most `solver.max_step` (default: [`IDLE_STEP_TIME_UNITS`] time units) and
-//! does not pass the `t_end` of [`Simulation::advance_to`], which is hit exactly.
+//! stability limit `0.5 / lambda` of AB2, `lambda = |v_n - v_{n-1}| / |x_n - x_{n-1}|` the secant
+//! estimate of the Jacobian of the DEP-driven velocity; (iv) it at most doubles from one step to
+//! the next; (v) `dt = dtau / s` is at most `solver.max_step` (default: [`IDLE_STEP_TIME_UNITS`]
+//! time units) and does not pass the `t_end` of [`Simulation::advance_to`], which is hit exactly.
+//! Rules (i) and (ii) are checked again on the actual displacement (which the AB2 extrapolation and
+//! the contact correction change), with a tolerance of 25 %, and the step halved if they fail.
+//!
+//! ## Reuse
+//! * Electric solution: when neither the positions (bit for bit) nor the frequency changed since
+//!   the last solve, the solve and the Maxwell-stress quadrature are skipped.
+//! * Resistance matrix (`"dns"`): reused while every particle is within [`RESISTANCE_REUSE`] of
+//!   the position where it was computed, both in units of `a` and as a fraction of the particle's
+//!   smallest gap at that time (the resistance varies on the scale of the gap near contact).
+//!   `docs/dynamics.md` gives the measured effect of this tolerance.
+//! * Every solve starts from zero (`reset`, `clear_warm_starts`), so that the loads are a pure
+//!   function of the configuration: this is what makes a restored state continue bit-identically
+//!   in a new process, where the solvers' previous solutions do not exist.
 
 // Index loops over particles read closer to the equations than zipped iterators here.
 #![allow(clippy::needless_range_loop)]
 
 mod dipole;
 mod drag;
-#[allow(dead_code)] // used by the "dns" mobility phase, being wired in
 mod linalg;
 mod state;
 
@@ -51,17 +72,23 @@ pub use drag::DragTable;
 
 use crate::config::{validate_field, Case, Fidelity, FieldConfig};
 use crate::electric::materials::Material;
+use crate::electric::{DepLoad, ElectricBoundary, ElectricSolver};
 use crate::error::{Error, Result};
+use crate::flow::StokesSolver;
 use crate::geometry::Circle;
 use crate::grid::Grid;
 use crate::particles::{self, BoxDomain, ContactModel};
 use crate::stats::SolveStats;
-use nalgebra::{Complex, DMatrix, Matrix3, Vector2, Vector3};
-use std::sync::Arc;
+use nalgebra::{Complex, DMatrix, Vector2, Vector3};
 
 /// Without `solver.max_step`, the largest internal step, in time units `mu / (eps_f E_ref^2)`.
 /// It bounds the step when the particles (nearly) stand still.
 pub const IDLE_STEP_TIME_UNITS: f64 = 10.0;
+
+/// Reuse tolerance of the `"dns"` resistance matrix: `(absolute, relative)`; the matrix is
+/// recomputed as soon as a particle has moved more than `absolute` radii, or more than `relative`
+/// times its smallest gap at the time of the last computation, away from where it was computed.
+pub const RESISTANCE_REUSE: (f64, f64) = (0.05, 0.25);
 
 /// One particle's state and loads, SI units (per unit length where a force or torque).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -99,12 +126,15 @@ pub struct StepReport {
     pub potential: SolveStats,
     /// DEP loads (iterations 0: a quadrature or a closed form).
     pub forces: SolveStats,
-    /// Contact phase: iterations = number of particle-particle and particle-wall pairs in range.
+    /// Contact phase: `iterations` is the number of particle-particle and particle-wall pairs in
+    /// range.
     pub contact: SolveStats,
-    /// Mobility (Stokes) solve, summed over the resistance solves of the step (0 when reused).
+    /// Mobility (Stokes) solves of the resistance matrix (iterations 0 when it was reused).
     pub mobility: SolveStats,
-    /// Load evaluations in this step: 1 (Adams–Bashforth) or 2 (Heun, after a restart).
+    /// Load evaluations in this step (1, or 0 when the field is off).
     pub evaluations: usize,
+    /// Wall time of the phases, seconds: potential (solve and forces), mobility, everything else.
+    pub seconds: [f64; 3],
     /// Smallest surface gap between any two particles or a particle and a wall, after the step (m).
     pub min_gap: f64,
 }
@@ -116,12 +146,14 @@ struct Loads {
     dep: Vec<Vector3<f64>>,
     /// Contact force per particle (torque 0).
     contact: Vec<Vector3<f64>>,
-    /// Velocity `(u, v, omega)` per particle, i.e. `dx/dtau`.
+    /// DEP-driven velocity `R^-1 F_e` per particle.
+    vel_dep: Vec<Vector3<f64>>,
+    /// Total velocity `R^-1 (F_e + F_c)` per particle, `(u, v, omega)` (the read-out).
     vel: Vec<Vector3<f64>>,
-    /// Largest contact stiffness `|dF/dg|` among the active pairs.
-    contact_stiffness: f64,
-    /// Largest translational self-mobility (diagonal of `R^-1`).
-    mobility: f64,
+    /// The resistance matrix used (3N x 3N).
+    resistance: DMatrix<f64>,
+    /// Contact stiffness matrix `K = -dF_c/dx` (3N x 3N).
+    stiffness: DMatrix<f64>,
 }
 
 impl Loads {
@@ -129,9 +161,10 @@ impl Loads {
         Loads {
             dep: vec![Vector3::zeros(); n],
             contact: vec![Vector3::zeros(); n],
+            vel_dep: vec![Vector3::zeros(); n],
             vel: vec![Vector3::zeros(); n],
-            contact_stiffness: 0.0,
-            mobility: 0.0,
+            resistance: DMatrix::zeros(3 * n, 3 * n),
+            stiffness: DMatrix::zeros(3 * n, 3 * n),
         }
     }
 }
@@ -143,18 +176,39 @@ struct EvalStats {
     forces: SolveStats,
     contact: SolveStats,
     mobility: SolveStats,
+    seconds: [f64; 3],
 }
 
 /// Fidelity-specific solvers and caches.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 enum Model {
-    /// Point dipoles and the tabulated isolated-particle resistance (shared between clones).
-    Dipole { drag: Arc<DragTable> },
+    /// Point dipoles and the tabulated isolated-particle resistance.
+    Dipole { drag: Box<DragTable> },
+    /// Sharp-interface electric solve, Maxwell stress, IB Stokes resistance.
+    Dns(Box<DnsModel>),
+}
+
+#[derive(Debug)]
+struct DnsModel {
+    electric: ElectricSolver,
+    flow: StokesSolver,
+    /// `eps~_p / eps~_f` per particle at the current frequency.
+    ratio: Vec<Complex<f64>>,
+    /// Positions and frequency of the last electric solve (reuse check).
+    solved_pos: Vec<Vector2<f64>>,
+    solved_frequency: f64,
+    solved: bool,
+    loads: Vec<DepLoad>,
+    /// The cached resistance matrix, where it was computed, and each particle's reuse radius.
+    resistance: DMatrix<f64>,
+    resistance_pos: Vec<Vector2<f64>>,
+    resistance_radius: Vec<f64>,
+    resistance_valid: bool,
 }
 
 /// Everything that turns a configuration into loads and velocities: constants, solvers and
 /// workspaces (allocated once).
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 struct Physics {
     grid: Grid,
     domain: BoxDomain,
@@ -162,17 +216,22 @@ struct Physics {
     fluid: Material,
     materials: Vec<Material>,
     contact: ContactModel,
+    electric_tolerance: f64,
+    stokes_tolerance: f64,
+    max_iterations: usize,
     /// CM factors at `cm_frequency`.
     cm: Vec<Complex<f64>>,
     cm_frequency: f64,
     model: Model,
     /// Workspace: circles of the configuration being evaluated.
     circles: Vec<Circle>,
-    /// Workspace: right-hand side / solution of the mobility problem (3N).
-    #[allow(dead_code)]
+    /// Workspace: smallest gaps.
+    gaps: Vec<f64>,
+    /// Workspace: right-hand side / solution of a 3N system.
     rhs: Vec<f64>,
-    /// Workspace: resistance matrix and its Cholesky factor (3N x 3N).
-    #[allow(dead_code)]
+    /// Workspace: a 3N vector.
+    work: Vec<f64>,
+    /// Workspace: a 3N x 3N matrix and its Cholesky factor.
     factor: DMatrix<f64>,
 }
 
@@ -200,17 +259,24 @@ impl Physics {
             })
             .collect();
         let contact = ContactModel::for_grid(grid.h);
-        let model =
-            match cfg.model.fidelity {
-                Fidelity::Dipole => Model::Dipole {
-                    drag: Arc::new(temporary_analytic_drag_table(&radii, &domain, grid.h)?),
-                },
-                Fidelity::Dns => return Err(Error::config(
-                    "model.fidelity",
-                    "\"dns\" is not available in this build yet (the electric and flow solvers \
-                     are being wired in); use \"dipole\"",
-                )),
-            };
+        let model = match cfg.model.fidelity {
+            Fidelity::Dipole => Model::Dipole {
+                drag: Box::new(DragTable::new(&radii, grid, 0.5 * contact.range)?),
+            },
+            Fidelity::Dns => Model::Dns(Box::new(DnsModel {
+                electric: ElectricSolver::new(grid, ElectricBoundary::ElectrodeBox),
+                flow: StokesSolver::new(grid, n),
+                ratio: vec![Complex::new(1.0, 0.0); n],
+                solved_pos: vec![Vector2::zeros(); n],
+                solved_frequency: f64::NAN,
+                solved: false,
+                loads: vec![DepLoad::default(); n],
+                resistance: DMatrix::zeros(3 * n, 3 * n),
+                resistance_pos: vec![Vector2::zeros(); n],
+                resistance_radius: vec![0.0; n],
+                resistance_valid: false,
+            })),
+        };
         Ok(Physics {
             grid,
             domain,
@@ -218,11 +284,16 @@ impl Physics {
             fluid,
             materials,
             contact,
+            electric_tolerance: cfg.solver.electric_tolerance,
+            stokes_tolerance: cfg.solver.stokes_tolerance,
+            max_iterations: cfg.solver.max_iterations,
             cm: vec![Complex::new(0.0, 0.0); n],
             cm_frequency: f64::NAN,
             model,
             circles: vec![Circle::new(Vector2::zeros(), 1.0); n],
+            gaps: vec![0.0; n],
             rhs: vec![0.0; 3 * n],
+            work: vec![0.0; 3 * n],
             factor: DMatrix::zeros(3 * n, 3 * n),
         })
     }
@@ -232,108 +303,200 @@ impl Physics {
             for (k, m) in self.cm.iter_mut().zip(&self.materials) {
                 *k = m.cm_factor(&self.fluid, frequency);
             }
+            if let Model::Dns(dns) = &mut self.model {
+                for (r, m) in dns.ratio.iter_mut().zip(&self.materials) {
+                    *r = m.permittivity(frequency) / self.fluid.permittivity(frequency);
+                }
+            }
             self.cm_frequency = frequency;
         }
     }
 
-    /// Loads and unit-amplitude velocities of the configuration `pos` at `frequency`.
+    /// Loads and unit-amplitude velocities of the configuration `pos` at `frequency`: the phases
+    /// potential -> forces -> contact -> mobility.
     fn evaluate(
         &mut self,
         pos: &[Vector2<f64>],
         frequency: f64,
         out: &mut Loads,
     ) -> Result<EvalStats> {
+        let t0 = std::time::Instant::now();
         for ((c, p), r) in self.circles.iter_mut().zip(pos).zip(&self.radii) {
             *c = Circle::new(*p, *r);
         }
         let potential = self.potential(pos, frequency)?;
-        let forces = self.forces(pos, out)?;
+        let forces = self.forces(out);
+        let t1 = std::time::Instant::now();
         let contact = self.contact_phase(out);
+        let t2 = std::time::Instant::now();
         let mobility = self.mobility(pos, out)?;
+        let t3 = std::time::Instant::now();
         Ok(EvalStats {
             potential,
             forces,
             contact,
             mobility,
+            seconds: [
+                (t1 - t0).as_secs_f64(),
+                (t3 - t2).as_secs_f64(),
+                (t2 - t1).as_secs_f64(),
+            ],
         })
     }
 
-    /// Phase 1: the electric potential.
-    fn potential(&mut self, _pos: &[Vector2<f64>], frequency: f64) -> Result<SolveStats> {
+    /// Phase 1: the electric potential (unit amplitude).
+    fn potential(&mut self, pos: &[Vector2<f64>], frequency: f64) -> Result<SolveStats> {
         self.set_frequency(frequency);
         match &mut self.model {
             // The dipole model needs only each particle's K.
             Model::Dipole { .. } => Ok(SolveStats::default()),
+            Model::Dns(dns) => {
+                let same = dns.solved
+                    && dns.solved_frequency.to_bits() == frequency.to_bits()
+                    && dns.solved_pos.iter().zip(pos).all(|(a, b)| {
+                        a.x.to_bits() == b.x.to_bits() && a.y.to_bits() == b.y.to_bits()
+                    });
+                if same {
+                    return Ok(SolveStats::default());
+                }
+                dns.solved = false;
+                // Cold start: the loads are then a function of the configuration alone.
+                dns.electric.reset();
+                let stats = dns.electric.solve(
+                    &self.circles,
+                    &dns.ratio,
+                    self.electric_tolerance,
+                    self.max_iterations,
+                )?;
+                dns.electric.dep_loads(&self.circles, &mut dns.loads);
+                dns.solved_pos.copy_from_slice(pos);
+                dns.solved_frequency = frequency;
+                dns.solved = true;
+                Ok(stats)
+            }
         }
     }
 
     /// Phase 2: DEP force and torque per particle (unit amplitude).
-    fn forces(&mut self, pos: &[Vector2<f64>], out: &mut Loads) -> Result<SolveStats> {
+    fn forces(&mut self, out: &mut Loads) -> SolveStats {
         out.dep.iter_mut().for_each(|l| *l = Vector3::zeros());
-        match &mut self.model {
+        match &self.model {
             Model::Dipole { .. } => {
-                dipole::add_pair_loads(pos, &self.radii, &self.cm, &mut out.dep);
+                dipole::add_pair_loads(&self.circles, &self.cm, &mut out.dep);
+            }
+            Model::Dns(dns) => {
+                for (o, l) in out.dep.iter_mut().zip(&dns.loads) {
+                    *o = Vector3::new(l.force.x, l.force.y, l.torque);
+                }
             }
         }
-        Ok(SolveStats::default())
+        SolveStats::default()
     }
 
-    /// Phase 3: short-range contact forces.
+    /// Phase 3: short-range contact forces and their stiffness.
     fn contact_phase(&mut self, out: &mut Loads) -> SolveStats {
         out.contact.iter_mut().for_each(|l| *l = Vector3::zeros());
-        let report = self
-            .contact
-            .accumulate(&self.circles, &self.domain, &mut out.contact);
-        out.contact_stiffness = report.max_stiffness;
+        out.stiffness.fill(0.0);
+        let report = self.contact.accumulate(
+            &self.circles,
+            &self.domain,
+            &mut out.contact,
+            Some(&mut out.stiffness),
+        );
         SolveStats {
             iterations: report.active,
             relative_residual: 0.0,
         }
     }
 
-    /// Phase 4: velocities from `R V = F` (unit amplitude).
+    /// Phase 4: the resistance matrix and the velocities `R^-1 F_e`, `R^-1 (F_e + F_c)`.
     fn mobility(&mut self, pos: &[Vector2<f64>], out: &mut Loads) -> Result<SolveStats> {
-        match &self.model {
+        let n = pos.len();
+        let mut stats = SolveStats::default();
+        match &mut self.model {
             Model::Dipole { drag } => {
-                // No hydrodynamic interaction: one 3 x 3 system per particle.
-                let mut mobility: f64 = 0.0;
-                for i in 0..pos.len() {
-                    let r = drag.resistance(self.radii[i], pos[i].x, pos[i].y);
-                    let inv = r.try_inverse().ok_or_else(|| {
-                        Error::Solver(format!("singular single-particle resistance {r}"))
-                    })?;
-                    out.vel[i] = inv * (out.dep[i] + out.contact[i]);
-                    mobility = mobility.max(inv[(0, 0)]).max(inv[(1, 1)]);
+                // No hydrodynamic interaction: a block-diagonal R.
+                out.resistance.fill(0.0);
+                for i in 0..n {
+                    let (r, s) = drag.resistance(self.radii[i], pos[i].x, pos[i].y)?;
+                    add_stats(&mut stats, &s);
+                    for a in 0..3 {
+                        for b in 0..3 {
+                            out.resistance[(3 * i + a, 3 * i + b)] = r[(a, b)];
+                        }
+                    }
                 }
-                out.mobility = mobility;
-                Ok(SolveStats::default())
+            }
+            Model::Dns(dns) => {
+                particles::gaps(pos, &self.radii, &self.domain, &mut self.gaps);
+                let reuse = dns.resistance_valid
+                    && (0..n).all(|i| {
+                        (pos[i] - dns.resistance_pos[i]).norm() <= dns.resistance_radius[i]
+                    });
+                if !reuse {
+                    dns.flow.clear_warm_starts();
+                    stats = dns.flow.resistance(
+                        &self.circles,
+                        self.stokes_tolerance,
+                        self.max_iterations,
+                        &mut dns.resistance,
+                    )?;
+                    // Symmetrise: R is symmetric to the solver tolerance (reciprocal theorem).
+                    for i in 0..3 * n {
+                        for j in 0..i {
+                            let m = 0.5 * (dns.resistance[(i, j)] + dns.resistance[(j, i)]);
+                            dns.resistance[(i, j)] = m;
+                            dns.resistance[(j, i)] = m;
+                        }
+                    }
+                    dns.resistance_pos.copy_from_slice(pos);
+                    for i in 0..n {
+                        dns.resistance_radius[i] = RESISTANCE_REUSE
+                            .0
+                            .min(RESISTANCE_REUSE.1 * self.gaps[i].max(0.0));
+                    }
+                    dns.resistance_valid = true;
+                }
+                out.resistance.copy_from(&dns.resistance);
             }
         }
+        self.factor.copy_from(&out.resistance);
+        linalg::cholesky_in_place(&mut self.factor)?;
+        for i in 0..n {
+            for k in 0..3 {
+                self.rhs[3 * i + k] = out.dep[i][k];
+            }
+        }
+        linalg::cholesky_solve(&self.factor, &mut self.rhs);
+        for i in 0..n {
+            out.vel_dep[i] =
+                Vector3::new(self.rhs[3 * i], self.rhs[3 * i + 1], self.rhs[3 * i + 2]);
+            for k in 0..3 {
+                self.rhs[3 * i + k] = out.dep[i][k] + out.contact[i][k];
+            }
+        }
+        linalg::cholesky_solve(&self.factor, &mut self.rhs);
+        for i in 0..n {
+            out.vel[i] = Vector3::new(self.rhs[3 * i], self.rhs[3 * i + 1], self.rhs[3 * i + 2]);
+        }
+        if out.vel.iter().any(|v| !v.iter().all(|x| x.is_finite())) {
+            return Err(Error::Solver(
+                "the particle velocities are not finite".into(),
+            ));
+        }
+        Ok(stats)
     }
-}
 
-/// TEMPORARY (until the flow solver's single-particle resistance is wired in): a position-
-/// independent isolated-particle resistance from closed forms, Faxén's channel drag
-/// `4 pi / [ln(1/k) - 0.9157 + 1.7244 k^2 - 1.7302 k^4 + 2.4056 k^6 - 4.5913 k^8]` with
-/// `k = a / (H/2)` for translation and the concentric-cylinder torque `4 pi a^2 b^2 / (b^2 - a^2)`
-/// with `b = min(W, H)/2` for rotation.
-fn temporary_analytic_drag_table(radii: &[f64], domain: &BoxDomain, h: f64) -> Result<DragTable> {
-    DragTable::build(
-        radii,
-        domain.half_width,
-        domain.half_height,
-        h,
-        |a, _x, _y| {
-            let k = (a / domain.half_height).min(0.3);
-            let faxen = 4.0 * std::f64::consts::PI
-                / ((1.0 / k).ln() - 0.9157 + 1.7244 * k.powi(2) - 1.7302 * k.powi(4)
-                    + 2.4056 * k.powi(6)
-                    - 4.5913 * k.powi(8));
-            let b = domain.half_width.min(domain.half_height);
-            let rot = 4.0 * std::f64::consts::PI * a * a * b * b / (b * b - a * a);
-            Ok(Matrix3::from_diagonal(&Vector3::new(faxen, faxen, rot)))
-        },
-    )
+    /// `|E|^2 / E_ref^2` at the cell centres of the last electric solve (`"dns"` only).
+    fn field_magnitude_squared(&self, out: &mut [f64]) -> bool {
+        match &self.model {
+            Model::Dns(dns) if dns.solved => {
+                dns.electric.field_magnitude_squared(out);
+                true
+            }
+            _ => false,
+        }
+    }
 }
 
 /// Time-integration history (see the module docs).
@@ -360,7 +523,7 @@ struct History {
 /// assert!(sim.pair_angle_degrees().unwrap() > 45.0);
 /// # Ok::<(), acdep::Error>(())
 /// ```
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct Simulation {
     case: Case,
     physics: Physics,
@@ -377,24 +540,34 @@ pub struct Simulation {
     // --- workspaces ---
     trial_pos: Vec<Vector2<f64>>,
     trial_angle: Vec<f64>,
-    mid_pos: Vec<Vector2<f64>>,
     trial_loads: Loads,
-    mid_loads: Loads,
     gap_work: Vec<f64>,
     /// SI read-outs, refreshed after every change of state.
     out: Vec<ParticleState>,
 }
 
+impl Clone for Simulation {
+    /// A simulation in exactly the same state (it evolves bit-identically), with its own solvers.
+    fn clone(&self) -> Self {
+        let mut copy = Self::unevaluated(self.case.clone())
+            .expect("a case that built one simulation builds another");
+        copy.restore_state(&self.save_state())
+            .expect("a simulation's own state restores");
+        copy
+    }
+}
+
 impl Simulation {
-    /// Sets up the solvers for `case` and computes the loads at t = 0.
+    /// Sets up the solvers for `case` (allocating every workspace) and computes the loads at t = 0.
     pub fn new(case: Case) -> Result<Self> {
         let mut sim = Self::unevaluated(case)?;
-        sim.evaluate_current()?;
+        sim.physics
+            .evaluate(&sim.pos, sim.field.frequency, &mut sim.loads)?;
         sim.refresh_outputs();
         Ok(sim)
     }
 
-    /// Everything but the initial evaluation (shared by `new`).
+    /// Everything but the initial evaluation.
     fn unevaluated(case: Case) -> Result<Self> {
         let physics = Physics::new(&case)?;
         let a = case.scales().length;
@@ -423,20 +596,13 @@ impl Simulation {
             },
             trial_pos: pos.clone(),
             trial_angle: vec![0.0; n],
-            mid_pos: pos.clone(),
             trial_loads: Loads::zeros(n),
-            mid_loads: Loads::zeros(n),
             gap_work: vec![0.0; n],
             out: vec![ParticleState::default(); n],
             pos,
             physics,
             case,
         })
-    }
-
-    fn evaluate_current(&mut self) -> Result<EvalStats> {
-        self.physics
-            .evaluate(&self.pos, self.field.frequency, &mut self.loads)
     }
 
     /// The case this simulation was built from.
@@ -466,9 +632,9 @@ impl Simulation {
     }
 
     /// Changes the applied field from the next step on. Amplitude >= 0 (V/m, peak), frequency > 0
-    /// (Hz). A change of amplitude only rescales the loads; a change of frequency re-solves the
-    /// potential now (so that the read-outs match the new field) and restarts the time integration.
-    /// On error the field is unchanged.
+    /// (Hz). A change of amplitude only rescales the loads; a change of frequency re-evaluates
+    /// the loads now (so that the read-outs match the new field) and restarts the time
+    /// integration. On error the field and the state are unchanged.
     pub fn set_field(&mut self, amplitude: f64, frequency: f64) -> Result<()> {
         let field = FieldConfig {
             amplitude,
@@ -485,7 +651,6 @@ impl Simulation {
                     self.history.valid = false;
                 }
                 Err(e) => {
-                    // Leave the K of the old frequency in place for the read-outs.
                     self.physics.set_frequency(self.field.frequency);
                     return Err(e);
                 }
@@ -516,11 +681,32 @@ impl Simulation {
         Ok(())
     }
 
+    /// Like [`Simulation::advance_to`], calling `on_step` after every internal step.
+    pub fn advance_to_with(
+        &mut self,
+        t_end: f64,
+        mut on_step: impl FnMut(&Simulation, &StepReport),
+    ) -> Result<()> {
+        if !t_end.is_finite() || t_end < self.time {
+            return Err(Error::State(format!(
+                "cannot advance to t = {t_end} s from t = {} s",
+                self.time
+            )));
+        }
+        while self.time < t_end {
+            let r = self.step_bounded(t_end)?;
+            on_step(self, &r);
+        }
+        Ok(())
+    }
+
     /// One step that does not pass `t_end` (s), landing on it exactly when it is within reach.
     fn step_bounded(&mut self, t_end: f64) -> Result<StepReport> {
+        let started = std::time::Instant::now();
         let scales = *self.case.scales();
         let s = self.amplitude_factor();
-        let solver = self.case.config().solver.clone();
+        let solver = &self.case.config().solver;
+        let (max_disp, gap_fraction) = (solver.max_displacement_cells, solver.max_gap_fraction);
         let h = self.physics.grid.h;
         let dt_cap = solver
             .max_step
@@ -540,30 +726,27 @@ impl Simulation {
             let v = &self.loads.vel[i];
             let speed = v.xy().norm();
             let surface = self.physics.radii[i] * v[2].abs();
-            let lim = (solver.max_displacement_cells * h)
-                .min(solver.max_gap_fraction * self.gap_work[i].max(0.0));
+            let lim = (max_disp * h).min(gap_fraction * self.gap_work[i].max(0.0));
             if speed > 0.0 {
                 dtau = dtau.min(lim / speed);
             }
             if surface > 0.0 {
-                dtau = dtau.min(solver.max_displacement_cells * h / surface);
+                dtau = dtau.min(max_disp * h / surface);
             }
-        }
-        if self.loads.contact_stiffness > 0.0 && self.loads.mobility > 0.0 {
-            dtau = dtau.min(0.2 / (2.0 * self.loads.contact_stiffness * self.loads.mobility));
         }
         if self.history.valid {
             let (mut dv2, mut dx2) = (0.0, 0.0);
             for i in 0..self.pos.len() {
-                dv2 += (self.loads.vel[i].xy() - self.history.vel_prev[i].xy()).norm_squared();
+                dv2 += (self.loads.vel_dep[i].xy() - self.history.vel_prev[i].xy()).norm_squared();
                 dx2 += (self.pos[i] - self.history.pos_prev[i]).norm_squared();
             }
             if dx2 > 0.0 && dv2 > 0.0 {
                 dtau = dtau.min(0.5 * (dx2 / dv2).sqrt());
             }
             dtau = dtau.min(2.0 * self.history.dtau_prev);
+        } else {
+            dtau *= 0.5;
         }
-        // In (nondimensional) physical time.
         let mut dt = if s > 0.0 { dtau / s } else { f64::INFINITY };
         dt = dt.min(dt_cap);
         let mut lands = false;
@@ -573,22 +756,36 @@ impl Simulation {
         }
         if s == 0.0 {
             // No field: nothing moves, time passes.
-            return Ok(self.commit_idle(dt, lands, t_end));
+            let dt_si = if lands {
+                t_end - self.time
+            } else {
+                dt * scales.time()
+            };
+            self.time = if lands { t_end } else { self.time + dt_si };
+            self.steps += 1;
+            let min_gap = self.refresh_outputs() * scales.length;
+            return Ok(StepReport {
+                dt: dt_si,
+                min_gap,
+                ..Default::default()
+            });
         }
 
         // Try the step; halve it when the actual displacement breaks a rule (rare).
-        for _attempt in 0..40 {
+        for _attempt in 0..60 {
             if let Some(mut report) = self.try_step(s * dt)? {
-                self.commit_step(s * dt);
                 let dt_si = if lands {
                     t_end - self.time
                 } else {
                     dt * scales.time()
                 };
+                self.commit_step(s * dt);
                 self.time = if lands { t_end } else { self.time + dt_si };
                 self.steps += 1;
                 report.dt = dt_si;
                 report.min_gap = self.refresh_outputs() * scales.length;
+                let total = started.elapsed().as_secs_f64();
+                report.seconds[2] = (total - report.seconds[0] - report.seconds[1]).max(0.0);
                 return Ok(report);
             }
             dt *= 0.5;
@@ -601,26 +798,8 @@ impl Simulation {
         ))
     }
 
-    fn commit_idle(&mut self, dt: f64, lands: bool, t_end: f64) -> StepReport {
-        let scales = *self.case.scales();
-        let dt_si = if lands {
-            t_end - self.time
-        } else {
-            dt * scales.time()
-        };
-        self.time = if lands { t_end } else { self.time + dt_si };
-        self.steps += 1;
-        let min_gap = self.refresh_outputs() * scales.length;
-        StepReport {
-            dt: dt_si,
-            min_gap,
-            ..Default::default()
-        }
-    }
-
     /// True when moving from `self.pos` to `new` keeps every displacement within 1.25 times its
-    /// limit (the step was sized with the current rates; AB2 extrapolation may exceed it a little)
-    /// and every gap positive.
+    /// limit and every gap positive.
     fn admissible(&mut self, new: &[Vector2<f64>]) -> bool {
         let solver = &self.case.config().solver;
         let h = self.physics.grid.h;
@@ -637,65 +816,64 @@ impl Simulation {
         particles::gaps(new, r, d, &mut self.gap_work) > 0.0
     }
 
-    /// Computes the trial state of a step `dtau` into the workspaces; `Ok(None)` when the step
-    /// breaks a displacement rule and must be shortened.
+    /// Computes the trial state of a step `dtau` (the IMEX formula of the module docs) into the
+    /// workspaces and evaluates its loads; `Ok(None)` when the step breaks a displacement rule.
     fn try_step(&mut self, dtau: f64) -> Result<Option<StepReport>> {
         let n = self.pos.len();
-        let f = self.field.frequency;
-        let mut report = StepReport::default();
-        if self.history.valid {
-            // Variable-step Adams–Bashforth 2.
+        let (c0, c1) = if self.history.valid {
             let r = dtau / self.history.dtau_prev;
-            let (c0, c1) = (dtau * (1.0 + 0.5 * r), -dtau * 0.5 * r);
-            for i in 0..n {
-                let inc = self.loads.vel[i] * c0 + self.history.vel_prev[i] * c1;
-                self.trial_pos[i] = self.pos[i] + inc.xy();
-                self.trial_angle[i] = self.angle[i] + inc[2];
-            }
-            let trial = std::mem::take(&mut self.trial_pos);
-            let ok = self.admissible(&trial);
-            self.trial_pos = trial;
-            if !ok {
-                return Ok(None);
-            }
-            let st = self
-                .physics
-                .evaluate(&self.trial_pos, f, &mut self.trial_loads)?;
-            report.evaluations = 1;
-            accumulate(&mut report, &st);
+            (1.0 + 0.5 * r, -0.5 * r)
         } else {
-            // Heun: Euler predictor, trapezoidal corrector.
-            for i in 0..n {
-                self.mid_pos[i] = self.pos[i] + self.loads.vel[i].xy() * dtau;
+            (1.0, 0.0)
+        };
+        // rhs = dtau (R w + F_c), matrix = R + dtau K.
+        let ph = &mut self.physics;
+        for i in 0..n {
+            let w = self.loads.vel_dep[i] * c0 + self.history.vel_prev[i] * c1;
+            for k in 0..3 {
+                ph.work[3 * i + k] = w[k];
             }
-            let mid = std::mem::take(&mut self.mid_pos);
-            let ok = self.admissible(&mid);
-            self.mid_pos = mid;
-            if !ok {
-                return Ok(None);
-            }
-            let st1 = self
-                .physics
-                .evaluate(&self.mid_pos, f, &mut self.mid_loads)?;
-            for i in 0..n {
-                let inc = (self.loads.vel[i] + self.mid_loads.vel[i]) * (0.5 * dtau);
-                self.trial_pos[i] = self.pos[i] + inc.xy();
-                self.trial_angle[i] = self.angle[i] + inc[2];
-            }
-            let trial = std::mem::take(&mut self.trial_pos);
-            let ok = self.admissible(&trial);
-            self.trial_pos = trial;
-            if !ok {
-                return Ok(None);
-            }
-            let st2 = self
-                .physics
-                .evaluate(&self.trial_pos, f, &mut self.trial_loads)?;
-            report.evaluations = 2;
-            accumulate(&mut report, &st1);
-            accumulate(&mut report, &st2);
         }
-        Ok(Some(report))
+        let m = 3 * n;
+        let (r, kc) = (&self.loads.resistance, &self.loads.stiffness);
+        for row in 0..m {
+            let mut acc = 0.0;
+            for col in 0..m {
+                acc += r[(row, col)] * ph.work[col];
+            }
+            ph.rhs[row] = dtau * (acc + self.loads.contact[row / 3][row % 3]);
+        }
+        for col in 0..m {
+            for row in 0..m {
+                ph.factor[(row, col)] = r[(row, col)] + dtau * kc[(row, col)];
+            }
+        }
+        linalg::cholesky_in_place(&mut ph.factor)?;
+        linalg::cholesky_solve(&ph.factor, &mut ph.rhs);
+        for i in 0..n {
+            let dx = Vector3::new(ph.rhs[3 * i], ph.rhs[3 * i + 1], ph.rhs[3 * i + 2]);
+            self.trial_pos[i] = self.pos[i] + dx.xy();
+            self.trial_angle[i] = self.angle[i] + dx[2];
+        }
+        let trial = std::mem::take(&mut self.trial_pos);
+        let ok = self.admissible(&trial);
+        self.trial_pos = trial;
+        if !ok {
+            return Ok(None);
+        }
+        let f = self.field.frequency;
+        let st = self
+            .physics
+            .evaluate(&self.trial_pos, f, &mut self.trial_loads)?;
+        Ok(Some(StepReport {
+            potential: st.potential,
+            forces: st.forces,
+            contact: st.contact,
+            mobility: st.mobility,
+            evaluations: 1,
+            seconds: st.seconds,
+            ..Default::default()
+        }))
     }
 
     /// Makes the trial state current; the old one becomes the history.
@@ -703,7 +881,8 @@ impl Simulation {
         std::mem::swap(&mut self.history.pos_prev, &mut self.pos);
         std::mem::swap(&mut self.pos, &mut self.trial_pos);
         std::mem::swap(&mut self.angle, &mut self.trial_angle);
-        std::mem::swap(&mut self.history.vel_prev, &mut self.loads.vel);
+        // v_{n-1} <- v_n (DEP-driven velocity), then the trial loads become current.
+        self.history.vel_prev.copy_from_slice(&self.loads.vel_dep);
         std::mem::swap(&mut self.loads, &mut self.trial_loads);
         self.history.dtau_prev = dtau;
         self.history.valid = true;
@@ -749,14 +928,11 @@ impl Simulation {
 
     /// Smallest surface gap now between any two particles or a particle and a wall (m).
     pub fn min_gap(&self) -> f64 {
-        let mut g = 0.0f64;
-        let mut first = true;
         let d = &self.physics.domain;
         let r = &self.physics.radii;
+        let mut g = f64::INFINITY;
         for i in 0..self.pos.len() {
-            let w = d.wall_gap(&Circle::new(self.pos[i], r[i]));
-            g = if first { w } else { g.min(w) };
-            first = false;
+            g = g.min(d.wall_gap(&Circle::new(self.pos[i], r[i])));
             for j in (i + 1)..self.pos.len() {
                 g = g.min((self.pos[i] - self.pos[j]).norm() - r[i] - r[j]);
             }
@@ -775,9 +951,25 @@ impl Simulation {
         }
     }
 
+    /// `|E|^2` (V^2/m^2, at the current amplitude) at the centres of the `nx x ny` cells of the
+    /// last electric solve (index `j nx + i`), for plotting; `None` for the `"dipole"` fidelity,
+    /// which has no field solution. `out.len()` must be the number of cells.
+    pub fn field_magnitude_squared(&self, out: &mut [f64]) -> Option<()> {
+        if out.len() != self.physics.grid.cell_count() || !self.physics.field_magnitude_squared(out)
+        {
+            return None;
+        }
+        let e2 = self.field.amplitude * self.field.amplitude;
+        out.iter_mut().for_each(|v| *v *= e2);
+        Some(())
+    }
+
     /// The evolving state as self-contained, versioned bytes: restoring them (in this or a new
     /// process, into a simulation of the same case and acdep version) and continuing gives results
-    /// bit-identical to an uninterrupted run.
+    /// bit-identical to an uninterrupted run. It holds the time, step count, field, positions,
+    /// angles, the loads and velocities, the resistance and contact-stiffness matrices in use, the
+    /// integrator history, and (`"dns"`) the cached resistance matrix with its reuse data. The
+    /// electric and Stokes solvers always start from zero, so they carry no hidden state.
     pub fn save_state(&self) -> Vec<u8> {
         let mut w = state::Writer::with_header(self.fingerprint);
         w.f64(self.time);
@@ -786,17 +978,20 @@ impl Simulation {
         w.f64(self.field.frequency);
         w.vec2s(&self.pos);
         w.f64s(&self.angle);
-        w.vec3s(&self.loads.dep);
-        w.vec3s(&self.loads.contact);
-        w.vec3s(&self.loads.vel);
-        w.f64(self.loads.contact_stiffness);
-        w.f64(self.loads.mobility);
+        write_loads(&mut w, &self.loads);
         w.bool(self.history.valid);
         w.vec2s(&self.history.pos_prev);
         w.vec3s(&self.history.vel_prev);
         w.f64(self.history.dtau_prev);
         match &self.physics.model {
             Model::Dipole { .. } => w.u32(0),
+            Model::Dns(dns) => {
+                w.u32(1);
+                w.bool(dns.resistance_valid);
+                w.f64s(dns.resistance.as_slice());
+                w.vec2s(&dns.resistance_pos);
+                w.f64s(&dns.resistance_radius);
+            }
         }
         w.bytes
     }
@@ -805,81 +1000,91 @@ impl Simulation {
     /// A blob of another case, another format version or a damaged one is rejected with
     /// [`Error::State`] and leaves this simulation unchanged.
     pub fn restore_state(&mut self, bytes: &[u8]) -> Result<()> {
+        let n = self.pos.len();
         let mut r = state::Reader::new(bytes, self.fingerprint)?;
-        let mut next = self.clone_state_buffers();
-        next.time = r.f64()?;
-        next.steps = r.u64()?;
-        next.field.amplitude = r.f64()?;
-        next.field.frequency = r.f64()?;
-        validate_field(&next.field).map_err(|e| Error::State(format!("saved field: {e}")))?;
-        r.vec2s(&mut next.pos)?;
-        r.f64s(&mut next.angle)?;
-        r.vec3s(&mut next.loads.dep)?;
-        r.vec3s(&mut next.loads.contact)?;
-        r.vec3s(&mut next.loads.vel)?;
-        next.loads.contact_stiffness = r.f64()?;
-        next.loads.mobility = r.f64()?;
-        next.history.valid = r.bool()?;
-        r.vec2s(&mut next.history.pos_prev)?;
-        r.vec3s(&mut next.history.vel_prev)?;
-        next.history.dtau_prev = r.f64()?;
-        let model_tag = r.u32()?;
-        match (&self.physics.model, model_tag) {
+        let time = r.f64()?;
+        let steps = r.u64()?;
+        let field = FieldConfig {
+            amplitude: r.f64()?,
+            frequency: r.f64()?,
+        };
+        validate_field(&field).map_err(|e| Error::State(format!("saved field: {e}")))?;
+        let mut pos = vec![Vector2::zeros(); n];
+        r.vec2s(&mut pos)?;
+        let mut angle = vec![0.0; n];
+        r.f64s(&mut angle)?;
+        let mut loads = Loads::zeros(n);
+        read_loads(&mut r, &mut loads)?;
+        let mut history = self.history.clone();
+        history.valid = r.bool()?;
+        r.vec2s(&mut history.pos_prev)?;
+        r.vec3s(&mut history.vel_prev)?;
+        history.dtau_prev = r.f64()?;
+        let tag = r.u32()?;
+        let mut dns_parts = None;
+        match (&self.physics.model, tag) {
             (Model::Dipole { .. }, 0) => {}
+            (Model::Dns(_), 1) => {
+                let valid = r.bool()?;
+                let mut m = DMatrix::zeros(3 * n, 3 * n);
+                r.f64s(m.as_mut_slice())?;
+                let mut p = vec![Vector2::zeros(); n];
+                r.vec2s(&mut p)?;
+                let mut radius = vec![0.0; n];
+                r.f64s(&mut radius)?;
+                dns_parts = Some((valid, m, p, radius));
+            }
             _ => return Err(Error::State("saved state is of another fidelity".into())),
         }
         r.finish()?;
-        let values = [next.time, next.history.dtau_prev];
-        if !values.iter().all(|v| v.is_finite())
-            || next.pos.iter().any(|p| !p.iter().all(|v| v.is_finite()))
-        {
+        let finite = time.is_finite()
+            && pos.iter().all(|p| p.x.is_finite() && p.y.is_finite())
+            && angle.iter().all(|a| a.is_finite());
+        if !finite {
             return Err(Error::State("saved state holds non-finite values".into()));
         }
         // Commit.
-        self.time = next.time;
-        self.steps = next.steps;
-        self.field = next.field;
-        self.pos = next.pos;
-        self.angle = next.angle;
-        self.loads = next.loads;
-        self.history = next.history;
+        self.time = time;
+        self.steps = steps;
+        self.field = field;
+        self.pos = pos;
+        self.angle = angle;
+        self.loads = loads;
+        self.history = history;
+        if let (Model::Dns(dns), Some((valid, m, p, radius))) = (&mut self.physics.model, dns_parts)
+        {
+            dns.resistance_valid = valid;
+            dns.resistance = m;
+            dns.resistance_pos = p;
+            dns.resistance_radius = radius;
+            // The electric solution is recomputed (from zero, so identically) when next needed.
+            dns.solved = false;
+        }
         self.physics.set_frequency(self.field.frequency);
         self.refresh_outputs();
         Ok(())
     }
-
-    fn clone_state_buffers(&self) -> SavedParts {
-        SavedParts {
-            time: self.time,
-            steps: self.steps,
-            field: self.field,
-            pos: self.pos.clone(),
-            angle: self.angle.clone(),
-            loads: self.loads.clone(),
-            history: self.history.clone(),
-        }
-    }
 }
 
-/// The parts of the state read by `restore_state` before they are committed.
-struct SavedParts {
-    time: f64,
-    steps: u64,
-    field: FieldConfig,
-    pos: Vec<Vector2<f64>>,
-    angle: Vec<f64>,
-    loads: Loads,
-    history: History,
+fn write_loads(w: &mut state::Writer, l: &Loads) {
+    w.vec3s(&l.dep);
+    w.vec3s(&l.contact);
+    w.vec3s(&l.vel_dep);
+    w.vec3s(&l.vel);
+    w.f64s(l.resistance.as_slice());
+    w.f64s(l.stiffness.as_slice());
+}
+
+fn read_loads(r: &mut state::Reader, l: &mut Loads) -> Result<()> {
+    r.vec3s(&mut l.dep)?;
+    r.vec3s(&mut l.contact)?;
+    r.vec3s(&mut l.vel_dep)?;
+    r.vec3s(&mut l.vel)?;
+    r.f64s(l.resistance.as_mut_slice())?;
+    r.f64s(l.stiffness.as_mut_slice())
 }
 
 fn add_stats(a: &mut SolveStats, b: &SolveStats) {
     a.iterations += b.iterations;
     a.relative_residual = a.relative_residual.max(b.relative_residual);
-}
-
-fn accumulate(report: &mut StepReport, st: &EvalStats) {
-    add_stats(&mut report.potential, &st.potential);
-    add_stats(&mut report.forces, &st.forces);
-    report.contact.iterations = report.contact.iterations.max(st.contact.iterations);
-    add_stats(&mut report.mobility, &st.mobility);
 }

@@ -21,7 +21,7 @@
 
 use crate::geometry::Circle;
 use crate::particles::BoxDomain;
-use nalgebra::Vector3;
+use nalgebra::{DMatrix, Vector3};
 
 /// Parameters of the contact force (nondimensional).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -71,11 +71,18 @@ impl ContactModel {
 
     /// Adds the contact force and torque (zero: central forces) on every particle to `out`
     /// (`(Fx, Fy, T)` per particle) and reports the active pairs.
+    ///
+    /// When `stiffness` is given (3N x 3N, zeroed by the caller), the stiffness matrix
+    /// `K = -dF/dx` of the normal part of the contact forces is added to it: for a pair with unit
+    /// normal `n` and `k = |dF/dg|`, `k n n^T` on both diagonal blocks and `-k n n^T` on the two
+    /// off-diagonal ones (positive semi-definite); for a wall, `k e e^T` on the particle's block.
+    /// The time stepper treats the contact implicitly with it.
     pub fn accumulate(
         &self,
         circles: &[Circle],
         domain: &BoxDomain,
         out: &mut [Vector3<f64>],
+        mut stiffness: Option<&mut DMatrix<f64>>,
     ) -> ContactReport {
         debug_assert_eq!(circles.len(), out.len());
         let mut report = ContactReport::default();
@@ -96,6 +103,9 @@ impl ContactModel {
                 if f > 0.0 {
                     out[i][axis] += sign * f;
                     note(k);
+                    if let Some(m) = stiffness.as_deref_mut() {
+                        m[(3 * i + axis, 3 * i + axis)] += k.abs();
+                    }
                 }
             }
             for (j, d) in circles.iter().enumerate().skip(i + 1) {
@@ -110,6 +120,17 @@ impl ContactModel {
                     out[j][0] += f * n.x;
                     out[j][1] += f * n.y;
                     note(k);
+                    if let Some(m) = stiffness.as_deref_mut() {
+                        for a in 0..2 {
+                            for b in 0..2 {
+                                let v = k.abs() * n[a] * n[b];
+                                m[(3 * i + a, 3 * i + b)] += v;
+                                m[(3 * j + a, 3 * j + b)] += v;
+                                m[(3 * i + a, 3 * j + b)] -= v;
+                                m[(3 * j + a, 3 * i + b)] -= v;
+                            }
+                        }
+                    }
                 }
             }
         }
@@ -156,7 +177,25 @@ mod tests {
             Circle::new(Vector2::new(8.95, -8.9), 1.0),
         ];
         let mut out = [Vector3::zeros(); 3];
-        let rep = m.accumulate(&c, &domain, &mut out);
+        let mut k = DMatrix::zeros(9, 9);
+        let rep = m.accumulate(&c, &domain, &mut out, Some(&mut k));
+        // K = -dF/dx against central differences of the force of particle 1 along y.
+        let eps = 1e-7;
+        let force_y = |dy: f64| {
+            let mut cc = c;
+            cc[1].center.y += dy;
+            let mut o = [Vector3::zeros(); 3];
+            m.accumulate(&cc, &domain, &mut o, None);
+            (o[0][1], o[1][1])
+        };
+        let (p, q) = (force_y(eps), force_y(-eps));
+        let n = (c[1].center - c[0].center).normalize();
+        let k_normal = m.magnitude(c[0].gap(&c[1])).1.abs();
+        // The normal part only: compare the yy entries for a pair nearly aligned with y.
+        assert!((k[(4, 4)] - k_normal * n.y * n.y).abs() < 1e-12);
+        assert!(((p.1 - q.1) / (2.0 * eps) + k[(4, 4)]).abs() < 0.05 * k[(4, 4)]);
+        assert!(((p.0 - q.0) / (2.0 * eps) + k[(1, 4)]).abs() < 0.05 * k[(4, 4)]);
+        assert!((&k - k.transpose()).norm() < 1e-12);
         assert_eq!(rep.active, 3); // one pair, two walls of particle 2
         assert!((out[0] + out[1]).norm() < 1e-15, "action = reaction");
         assert!(out[1][1] > 0.0 && out[0][1] < 0.0, "pushed apart");

@@ -1,5 +1,7 @@
 //! `acdep`: command-line entry to the kernel.
 
+mod forces;
+mod fmu;
 mod resistance;
 
 fn main() {
@@ -16,6 +18,8 @@ fn run(args: &[String]) -> Result<(), String> {
             println!("acdep {}", acdep::VERSION);
             Ok(())
         }
+        Some("forces") => forces::run(&args[1..]),
+        Some("fmu") => fmu::run(&args[1..]),
         Some("resistance") => resistance::run(&args[1..]),
         Some("flow") => resistance::run_flow(&args[1..]),
         _ => Err("usage: acdep <forces|resistance|run|fmu> [CASE.toml] [options]".into()),

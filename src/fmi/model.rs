@@ -1,0 +1,921 @@
+//! The FMI-version-independent instance: state machine, parameters and inputs, get/set dispatch
+//! through the variable table, communication steps and FMU states. Safe Rust only; the FMI 2
+//! and FMI 3 adapters translate C calls into calls of [`Model`] and its errors into statuses and
+//! log messages.
+
+use super::variables::{Causality, Layout, LogCategory, Quantity, ValueType, VARIABLES};
+use crate::config::{validate_field, Case, CaseConfig, Fidelity};
+use crate::coupling::Simulation;
+
+/// FMI status codes, equal in FMI 2 and FMI 3.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Status {
+    /// All well.
+    Ok = 0,
+    /// Something questionable, the call succeeded.
+    Warning = 1,
+    /// The call was not carried out, the instance is unchanged.
+    Discard = 2,
+    /// The call failed; the instance may be rolled back with a saved FMU state or freed.
+    Error = 3,
+    /// The instance is unusable.
+    Fatal = 4,
+}
+
+/// What went wrong in a call: the status to return and the message to log.
+pub type CallResult<T> = Result<T, String>;
+
+/// The life cycle of an instance (FMI 2 section 4.2.4, FMI 3 section 4.4).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Phase {
+    /// After instantiation: parameters and inputs may be set.
+    Instantiated,
+    /// Initialization mode: parameters may still be set; outputs are computed from them.
+    Initialization,
+    /// Step mode (FMI 2 "stepComplete"): the case is fixed, steps may be taken.
+    Step,
+    /// A step failed: only getters, FMU-state functions, reset, terminate and free are allowed.
+    Failed,
+    /// After terminate.
+    Terminated,
+}
+
+/// Receives the instance's log messages: status, category name, message.
+pub type LogFn = Box<dyn Fn(Status, &'static str, &str)>;
+
+/// A snapshot of an instance (an FMI "FMU state").
+#[derive(Debug, Clone)]
+pub struct SavedState {
+    phase: Phase,
+    start_time: f64,
+    comm_time: f64,
+    config: CaseConfig,
+    sim: Option<Simulation>,
+}
+
+/// Magic bytes that open a serialized FMU state.
+const STATE_MAGIC: &[u8; 8] = b"ACDEPFMU";
+/// Version of the serialized FMU-state layout; bump on any change.
+const STATE_FORMAT_VERSION: u32 = 1;
+
+/// One FMU instance.
+pub struct Model {
+    instance_name: String,
+    token: String,
+    layout: Layout,
+    log: LogFn,
+    logging_on: bool,
+    categories: [bool; super::variables::LOG_CATEGORIES.len()],
+    base_config: CaseConfig,
+    config: CaseConfig,
+    phase: Phase,
+    start_time: f64,
+    comm_time: f64,
+    sim: Option<Simulation>,
+    /// Fidelity as a NUL-terminated string for getString.
+    fidelity_text: std::ffi::CString,
+}
+
+/// The instantiation token (FMI 2 `guid`, FMI 3 `instantiationToken`) of an FMU whose
+/// `resources/case.toml` holds `case_text`: a 128-bit FNV-1a hash of the crate version and the
+/// case text, written as a GUID, so that a binary refuses a description of another case.
+pub fn instantiation_token(case_text: &str) -> String {
+    // FNV-1a, 128-bit variant (offset basis and prime from the FNV reference).
+    let mut hash: u128 = 0x6c62272e07bb014262b821756295c58d;
+    const PRIME: u128 = 0x0000000001000000000000000000013B;
+    for byte in crate::VERSION
+        .bytes()
+        .chain(std::iter::once(0u8))
+        .chain(case_text.bytes())
+    {
+        hash ^= u128::from(byte);
+        hash = hash.wrapping_mul(PRIME);
+    }
+    let h = format!("{hash:032x}");
+    format!(
+        "{{{}-{}-{}-{}-{}}}",
+        &h[0..8],
+        &h[8..12],
+        &h[12..16],
+        &h[16..20],
+        &h[20..32]
+    )
+}
+
+/// Reads `case.toml` from the resources directory `dir`. When `dir` is `None` (no resources
+/// given) the built-in default case is used if `token` is the default FMU's token.
+pub fn load_case(dir: Option<&std::path::Path>, token: &str) -> CallResult<(String, CaseConfig)> {
+    let text = match dir {
+        Some(dir) => {
+            let path = dir.join("case.toml");
+            std::fs::read_to_string(&path).map_err(|e| {
+                format!(
+                    "cannot read the FMU's case file {}: {e} (the FMU's resources folder is \
+                     missing or incomplete)",
+                    path.display()
+                )
+            })?
+        }
+        None => {
+            let default = CaseConfig::default_case().to_toml_string();
+            if instantiation_token(&default) != token {
+                return Err(
+                    "no resource location was given and this FMU is not the default-case \
+                            FMU: its case file resources/case.toml is needed"
+                        .into(),
+                );
+            }
+            default
+        }
+    };
+    let found = instantiation_token(&text);
+    if found != token {
+        return Err(format!(
+            "instantiation token {token} does not match the FMU's resources (case file gives \
+             {found}): the modelDescription.xml and resources/case.toml are from different FMUs"
+        ));
+    }
+    let config = CaseConfig::from_toml_str(&text).map_err(|e| e.to_string())?;
+    Ok((text, config))
+}
+
+fn fidelity_name(f: Fidelity) -> &'static str {
+    match f {
+        Fidelity::Dns => "dns",
+        Fidelity::Dipole => "dipole",
+    }
+}
+
+fn opt_to_real(v: Option<f64>) -> f64 {
+    v.unwrap_or(0.0)
+}
+
+fn real_to_opt(name: &str, v: f64) -> CallResult<Option<f64>> {
+    if !v.is_finite() || v < 0.0 {
+        return Err(format!(
+            "{v} is not accepted for `{name}`: must be a finite number >= 0 (0: not set)"
+        ));
+    }
+    Ok((v != 0.0).then_some(v))
+}
+
+fn finite(name: &str, v: f64) -> CallResult<f64> {
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(format!("{v} is not accepted for `{name}`: must be finite"))
+    }
+}
+
+/// Reads parameter or input `q` (element `i`) from a configuration: also the start values.
+pub fn config_real(config: &CaseConfig, q: Quantity, i: usize) -> Option<f64> {
+    let p = config.particles.get(i);
+    Some(match q {
+        Quantity::FieldAmplitude => config.field.amplitude,
+        Quantity::FieldFrequency => config.field.frequency,
+        Quantity::DomainWidth => config.domain.width,
+        Quantity::DomainHeight => config.domain.height,
+        Quantity::DomainCellsPerRadius => opt_to_real(config.domain.cells_per_radius),
+        Quantity::FluidPermittivity => config.fluid.relative_permittivity,
+        Quantity::FluidConductivity => config.fluid.conductivity,
+        Quantity::FluidViscosity => config.fluid.viscosity,
+        Quantity::SolverElectricTolerance => config.solver.electric_tolerance,
+        Quantity::SolverStokesTolerance => config.solver.stokes_tolerance,
+        Quantity::SolverMaxDisplacementCells => config.solver.max_displacement_cells,
+        Quantity::SolverMaxGapFraction => config.solver.max_gap_fraction,
+        Quantity::SolverMaxStep => opt_to_real(config.solver.max_step),
+        Quantity::ParticleX0 => p?.x,
+        Quantity::ParticleY0 => p?.y,
+        Quantity::ParticleAngle0 => p?.angle,
+        Quantity::ParticleRadius => p?.radius,
+        Quantity::ParticlePermittivity => p?.relative_permittivity,
+        Quantity::ParticleConductivity => p?.conductivity,
+        _ => return None,
+    })
+}
+
+/// Reads integer parameter `q` from a configuration: also the start values.
+pub fn config_integer(config: &CaseConfig, q: Quantity) -> Option<i64> {
+    let clamp = |v: usize| i64::try_from(v).unwrap_or(i64::MAX);
+    Some(match q {
+        Quantity::DomainNx => clamp(config.domain.nx.unwrap_or(0)),
+        Quantity::DomainNy => clamp(config.domain.ny.unwrap_or(0)),
+        Quantity::SolverMaxIterations => clamp(config.solver.max_iterations),
+        _ => return None,
+    })
+}
+
+/// Reads string parameter `q` from a configuration: also the start values.
+pub fn config_string(config: &CaseConfig, q: Quantity) -> Option<&'static str> {
+    match q {
+        Quantity::Fidelity => Some(fidelity_name(config.model.fidelity)),
+        _ => None,
+    }
+}
+
+impl Model {
+    /// A new instance of the FMU whose case is `config` (read from its resources) and whose
+    /// token is `token`.
+    pub fn new(instance_name: &str, token: &str, config: CaseConfig, log: LogFn) -> Self {
+        let layout = Layout::new(config.particles.len());
+        let fidelity_text = c_string(fidelity_name(config.model.fidelity));
+        Model {
+            instance_name: instance_name.to_string(),
+            token: token.to_string(),
+            layout,
+            log,
+            logging_on: false,
+            categories: [true; super::variables::LOG_CATEGORIES.len()],
+            base_config: config.clone(),
+            config,
+            phase: Phase::Instantiated,
+            start_time: 0.0,
+            comm_time: 0.0,
+            sim: None,
+            fidelity_text,
+        }
+    }
+
+    /// The instance name given at instantiation.
+    pub fn instance_name(&self) -> &str {
+        &self.instance_name
+    }
+
+    /// The variable layout of this FMU.
+    pub fn layout(&self) -> &Layout {
+        &self.layout
+    }
+
+    /// Current phase.
+    pub fn phase(&self) -> Phase {
+        self.phase
+    }
+
+    /// Communication time reached (s).
+    pub fn time(&self) -> f64 {
+        self.comm_time
+    }
+
+    /// Logs `message`. Errors are always passed on; other messages only with logging on and
+    /// their category enabled.
+    pub fn log(&self, status: Status, category: LogCategory, message: &str) {
+        let always = matches!(status, Status::Error | Status::Fatal);
+        if always || (self.logging_on && self.categories[category as usize]) {
+            (self.log)(status, category.name(), message);
+        }
+    }
+
+    /// Logs a failed call under `logStatusError` and returns [`Status::Error`].
+    pub fn fail(&self, function: &str, message: &str) -> Status {
+        self.log(
+            Status::Error,
+            LogCategory::Error,
+            &format!("{function}: {message}"),
+        );
+        Status::Error
+    }
+
+    /// Logs a call under `logCalls` (only built when that category is on).
+    pub fn trace(&self, message: impl FnOnce() -> String) {
+        if self.logging_on && self.categories[LogCategory::Calls as usize] {
+            self.log(Status::Ok, LogCategory::Calls, &message());
+        }
+    }
+
+    /// fmi*SetDebugLogging: logging on/off, for the named categories (all when none given).
+    pub fn set_debug_logging(&mut self, on: bool, categories: &[String]) -> CallResult<()> {
+        if categories.is_empty() {
+            self.logging_on = on;
+            self.categories = [on; super::variables::LOG_CATEGORIES.len()];
+            return Ok(());
+        }
+        for name in categories {
+            let index = super::variables::LOG_CATEGORIES
+                .iter()
+                .position(|(n, _)| n == name)
+                .ok_or_else(|| {
+                    format!(
+                        "unknown log category `{name}`; declared: {}",
+                        super::variables::LOG_CATEGORIES
+                            .iter()
+                            .map(|(n, _)| *n)
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    )
+                })?;
+            self.categories[index] = on;
+        }
+        self.logging_on = self.categories.iter().any(|&c| c);
+        Ok(())
+    }
+
+    fn require(&self, allowed: &[Phase], what: &str) -> CallResult<()> {
+        if allowed.contains(&self.phase) {
+            Ok(())
+        } else {
+            Err(format!(
+                "{what} is not allowed in the {:?} state (allowed in: {:?})",
+                self.phase, allowed
+            ))
+        }
+    }
+
+    /// Sets the experiment's start time (FMI 2 setupExperiment, FMI 3 enterInitializationMode).
+    /// The stop time is not used: the FMU can step to any time.
+    pub fn setup_experiment(&mut self, start_time: f64) -> CallResult<()> {
+        self.require(&[Phase::Instantiated], "setting up the experiment")?;
+        if !start_time.is_finite() {
+            return Err(format!("start time {start_time} s must be finite"));
+        }
+        self.start_time = start_time;
+        self.comm_time = start_time;
+        Ok(())
+    }
+
+    /// Enter initialization mode.
+    pub fn enter_initialization(&mut self) -> CallResult<()> {
+        self.require(&[Phase::Instantiated], "entering initialization mode")?;
+        self.phase = Phase::Initialization;
+        Ok(())
+    }
+
+    /// Builds the simulation from the current parameters if there is none.
+    fn ensure_simulation(&mut self) -> CallResult<&mut Simulation> {
+        if self.sim.is_none() {
+            let case = Case::new(self.config.clone()).map_err(|e| e.to_string())?;
+            self.sim = Some(Simulation::new(case).map_err(|e| e.to_string())?);
+        }
+        Ok(self.sim.as_mut().expect("just built"))
+    }
+
+    /// Leave initialization mode: the case is validated and fixed, the simulation built.
+    pub fn exit_initialization(&mut self) -> CallResult<()> {
+        self.require(&[Phase::Initialization], "exiting initialization mode")?;
+        self.ensure_simulation()?;
+        self.phase = Phase::Step;
+        Ok(())
+    }
+
+    /// Terminate.
+    pub fn terminate(&mut self) -> CallResult<()> {
+        self.require(&[Phase::Step, Phase::Failed], "terminating")?;
+        self.phase = Phase::Terminated;
+        Ok(())
+    }
+
+    /// Reset to the state after instantiation (case values back to the FMU's start values).
+    pub fn reset(&mut self) {
+        self.config = self.base_config.clone();
+        self.sim = None;
+        self.phase = Phase::Instantiated;
+        self.start_time = 0.0;
+        self.comm_time = 0.0;
+    }
+
+    fn spec_check(
+        &self,
+        entry: usize,
+        element: usize,
+    ) -> CallResult<&'static super::variables::VariableSpec> {
+        if !self.layout.has_entry(entry) || element >= self.layout.len(entry) {
+            return Err(format!("no variable {entry}[{element}] in this FMU"));
+        }
+        Ok(&VARIABLES[entry])
+    }
+
+    fn outputs_ready(&mut self, name: &str) -> CallResult<&Simulation> {
+        match self.phase {
+            Phase::Instantiated => Err(format!(
+                "output `{name}` is available from initialization mode on"
+            )),
+            _ => {
+                let sim = self.ensure_simulation()?;
+                Ok(&*sim)
+            }
+        }
+    }
+
+    /// Value of real variable (entry, element).
+    pub fn get_real(&mut self, entry: usize, element: usize) -> CallResult<f64> {
+        let spec = self.spec_check(entry, element)?;
+        if spec.value_type != ValueType::Real {
+            return Err(format!("`{}` is not a Real/Float64 variable", spec.name));
+        }
+        if let Some(v) = config_real(&self.config, spec.quantity, element) {
+            return Ok(v);
+        }
+        if spec.quantity == Quantity::Time {
+            return Ok(self.comm_time);
+        }
+        let sim = self.outputs_ready(spec.name)?;
+        let p = sim.particles().get(element).copied().unwrap_or_default();
+        Ok(match spec.quantity {
+            Quantity::X => p.x,
+            Quantity::Y => p.y,
+            Quantity::Angle => p.angle,
+            Quantity::U => p.u,
+            Quantity::V => p.v,
+            Quantity::Omega => p.omega,
+            Quantity::ForceX => p.force_x,
+            Quantity::ForceY => p.force_y,
+            Quantity::Torque => p.torque,
+            Quantity::CmRe => p.cm_re,
+            Quantity::CmIm => p.cm_im,
+            Quantity::PairAngle => sim.pair_angle_degrees().unwrap_or(0.0),
+            q => return Err(format!("no real value for {q:?}")),
+        })
+    }
+
+    /// Value of integer variable (entry, element).
+    pub fn get_integer(&mut self, entry: usize, element: usize) -> CallResult<i64> {
+        let spec = self.spec_check(entry, element)?;
+        if spec.value_type != ValueType::Integer {
+            return Err(format!("`{}` is not an Integer/Int64 variable", spec.name));
+        }
+        if let Some(v) = config_integer(&self.config, spec.quantity) {
+            return Ok(v);
+        }
+        let sim = self.outputs_ready(spec.name)?;
+        match spec.quantity {
+            Quantity::InternalSteps => Ok(i64::try_from(sim.steps_taken()).unwrap_or(i64::MAX)),
+            q => Err(format!("no integer value for {q:?}")),
+        }
+    }
+
+    /// Value of string variable (entry, element), NUL-terminated, valid until the next call.
+    pub fn get_string(&mut self, entry: usize, element: usize) -> CallResult<&std::ffi::CStr> {
+        let spec = self.spec_check(entry, element)?;
+        match config_string(&self.config, spec.quantity) {
+            Some(s) => {
+                self.fidelity_text = c_string(s);
+                Ok(&self.fidelity_text)
+            }
+            None => Err(format!("`{}` is not a String variable", spec.name)),
+        }
+    }
+
+    /// Checks that (entry) may be set now; returns the spec.
+    fn settable(
+        &self,
+        entry: usize,
+        element: usize,
+    ) -> CallResult<&'static super::variables::VariableSpec> {
+        let spec = self.spec_check(entry, element)?;
+        match spec.causality {
+            Causality::Parameter => {
+                if !matches!(self.phase, Phase::Instantiated | Phase::Initialization) {
+                    return Err(format!(
+                        "parameter `{}` is fixed after initialization: it can be set only before \
+                         exitInitializationMode (the FMU is in the {:?} state)",
+                        spec.fmi2_name(element),
+                        self.phase
+                    ));
+                }
+            }
+            Causality::Input => {
+                if matches!(self.phase, Phase::Terminated | Phase::Failed) {
+                    return Err(format!(
+                        "input `{}` cannot be set in the {:?} state",
+                        spec.name, self.phase
+                    ));
+                }
+            }
+            _ => {
+                return Err(format!(
+                    "`{}` is an {} and cannot be set",
+                    spec.fmi3_name(),
+                    spec.causality.as_str()
+                ))
+            }
+        }
+        Ok(spec)
+    }
+
+    /// A case value was changed before the end of initialization: rebuild lazily.
+    fn config_changed(&mut self) {
+        self.sim = None;
+    }
+
+    /// Sets real variable (entry, element).
+    pub fn set_real(&mut self, entry: usize, element: usize, value: f64) -> CallResult<()> {
+        let spec = self.settable(entry, element)?;
+        if spec.value_type != ValueType::Real {
+            return Err(format!("`{}` is not a Real/Float64 variable", spec.name));
+        }
+        let name = spec.fmi2_name(element);
+        let c = &mut self.config;
+        match spec.quantity {
+            Quantity::FieldAmplitude | Quantity::FieldFrequency => {
+                let mut field = c.field;
+                if spec.quantity == Quantity::FieldAmplitude {
+                    field.amplitude = value;
+                } else {
+                    field.frequency = value;
+                }
+                validate_field(&field).map_err(|e| e.to_string())?;
+                c.field = field;
+                return match (self.phase, self.sim.as_mut()) {
+                    // Setting an unchanged value is a no-op (importers such as fmpy set every
+                    // input before every step); a change takes effect from the next step on.
+                    (Phase::Step, Some(sim)) => {
+                        if sim.field() == field {
+                            Ok(())
+                        } else {
+                            sim.set_field(field.amplitude, field.frequency)
+                                .map_err(|e| e.to_string())
+                        }
+                    }
+                    _ => {
+                        self.config_changed();
+                        Ok(())
+                    }
+                };
+            }
+            Quantity::DomainWidth => c.domain.width = finite(&name, value)?,
+            Quantity::DomainHeight => c.domain.height = finite(&name, value)?,
+            Quantity::DomainCellsPerRadius => {
+                c.domain.cells_per_radius = real_to_opt(&name, value)?
+            }
+            Quantity::FluidPermittivity => c.fluid.relative_permittivity = finite(&name, value)?,
+            Quantity::FluidConductivity => c.fluid.conductivity = finite(&name, value)?,
+            Quantity::FluidViscosity => c.fluid.viscosity = finite(&name, value)?,
+            Quantity::SolverElectricTolerance => {
+                c.solver.electric_tolerance = finite(&name, value)?
+            }
+            Quantity::SolverStokesTolerance => c.solver.stokes_tolerance = finite(&name, value)?,
+            Quantity::SolverMaxDisplacementCells => {
+                c.solver.max_displacement_cells = finite(&name, value)?
+            }
+            Quantity::SolverMaxGapFraction => c.solver.max_gap_fraction = finite(&name, value)?,
+            Quantity::SolverMaxStep => c.solver.max_step = real_to_opt(&name, value)?,
+            q => {
+                let value = finite(&name, value)?;
+                let p = &mut c.particles[element];
+                match q {
+                    Quantity::ParticleX0 => p.x = value,
+                    Quantity::ParticleY0 => p.y = value,
+                    Quantity::ParticleAngle0 => p.angle = value,
+                    Quantity::ParticleRadius => p.radius = value,
+                    Quantity::ParticlePermittivity => p.relative_permittivity = value,
+                    Quantity::ParticleConductivity => p.conductivity = value,
+                    _ => return Err(format!("`{name}` cannot be set")),
+                }
+            }
+        }
+        self.config_changed();
+        Ok(())
+    }
+
+    /// Sets integer variable (entry, element).
+    pub fn set_integer(&mut self, entry: usize, element: usize, value: i64) -> CallResult<()> {
+        let spec = self.settable(entry, element)?;
+        if spec.value_type != ValueType::Integer {
+            return Err(format!("`{}` is not an Integer/Int64 variable", spec.name));
+        }
+        let count = usize::try_from(value)
+            .map_err(|_| format!("{value} is not accepted for `{}`: must be >= 0", spec.name))?;
+        let c = &mut self.config;
+        match spec.quantity {
+            Quantity::DomainNx => c.domain.nx = (count > 0).then_some(count),
+            Quantity::DomainNy => c.domain.ny = (count > 0).then_some(count),
+            Quantity::SolverMaxIterations => c.solver.max_iterations = count,
+            _ => return Err(format!("`{}` cannot be set", spec.name)),
+        }
+        self.config_changed();
+        Ok(())
+    }
+
+    /// Sets string variable (entry, element).
+    pub fn set_string(&mut self, entry: usize, element: usize, value: &str) -> CallResult<()> {
+        let spec = self.settable(entry, element)?;
+        match spec.quantity {
+            Quantity::Fidelity => {
+                self.config.model.fidelity = match value {
+                    "dns" => Fidelity::Dns,
+                    "dipole" => Fidelity::Dipole,
+                    other => {
+                        return Err(format!(
+                            "\"{other}\" is not accepted for `model.fidelity`: use \"dns\" or \"dipole\""
+                        ))
+                    }
+                };
+            }
+            _ => return Err(format!("`{}` is not a String variable", spec.name)),
+        }
+        self.config_changed();
+        Ok(())
+    }
+
+    /// One communication step from `t` (must match the FMU's time within a relative 1e-9) to
+    /// `t + h`, with as many internal steps as the kernel needs. The end time is the importer's
+    /// `t + h`, so no time drift accumulates.
+    pub fn do_step(&mut self, t: f64, h: f64) -> CallResult<()> {
+        self.require(&[Phase::Step], "doStep")?;
+        if !(h.is_finite() && h > 0.0) {
+            return Err(format!(
+                "communication step size {h} s is not accepted: must be a finite number > 0"
+            ));
+        }
+        let tolerance = 1e-9 * self.comm_time.abs().max(h);
+        if !t.is_finite() || (t - self.comm_time).abs() > tolerance {
+            return Err(format!(
+                "currentCommunicationPoint {t} s does not match the FMU's time {} s",
+                self.comm_time
+            ));
+        }
+        let target = t + h;
+        let start = self.start_time;
+        let sim = self.sim.as_mut().ok_or("no simulation in step mode")?;
+        let before = sim.steps_taken();
+        match sim.advance_to(target - start) {
+            Ok(()) => {
+                let taken = sim.steps_taken() - before;
+                self.comm_time = target;
+                if self.logging_on && self.categories[LogCategory::Step as usize] {
+                    self.log(
+                        Status::Ok,
+                        LogCategory::Step,
+                        &format!("doStep to t = {target} s: {taken} internal steps"),
+                    );
+                }
+                Ok(())
+            }
+            Err(e) => {
+                self.phase = Phase::Failed;
+                Err(format!(
+                    "the step from t = {t} s to {target} s failed: {e}; restore a saved FMU \
+                     state to roll back"
+                ))
+            }
+        }
+    }
+
+    /// A snapshot of the instance (getFMUstate).
+    pub fn save(&self) -> CallResult<SavedState> {
+        self.require(
+            &[
+                Phase::Instantiated,
+                Phase::Initialization,
+                Phase::Step,
+                Phase::Failed,
+                Phase::Terminated,
+            ],
+            "getFMUstate",
+        )?;
+        Ok(SavedState {
+            phase: self.phase,
+            start_time: self.start_time,
+            comm_time: self.comm_time,
+            config: self.config.clone(),
+            sim: self.sim.clone(),
+        })
+    }
+
+    /// Overwrites `into` with a snapshot, reusing its allocations where possible.
+    pub fn save_into(&self, into: &mut SavedState) -> CallResult<()> {
+        into.phase = self.phase;
+        into.start_time = self.start_time;
+        into.comm_time = self.comm_time;
+        into.config.clone_from(&self.config);
+        into.sim.clone_from(&self.sim);
+        Ok(())
+    }
+
+    /// Restores a snapshot (setFMUstate). A failed step is rolled back this way.
+    pub fn restore(&mut self, state: &SavedState) -> CallResult<()> {
+        if state.config.particles.len() != self.layout.particle_count() {
+            return Err("the FMU state belongs to an FMU with another particle count".into());
+        }
+        self.phase = state.phase;
+        self.start_time = state.start_time;
+        self.comm_time = state.comm_time;
+        self.config.clone_from(&state.config);
+        self.sim.clone_from(&state.sim);
+        Ok(())
+    }
+
+    /// Serializes a snapshot into self-contained, versioned bytes (serializeFMUstate). Layout:
+    /// magic `ACDEPFMU`, format version (u32 LE), token, phase, start and communication time
+    /// (f64 LE), the case as TOML, and the kernel's own versioned state bytes.
+    pub fn serialize(&self, state: &SavedState) -> CallResult<Vec<u8>> {
+        let mut out = Vec::new();
+        out.extend_from_slice(STATE_MAGIC);
+        out.extend_from_slice(&STATE_FORMAT_VERSION.to_le_bytes());
+        put_bytes(&mut out, self.token.as_bytes());
+        out.push(phase_code(state.phase));
+        out.extend_from_slice(&state.start_time.to_le_bytes());
+        out.extend_from_slice(&state.comm_time.to_le_bytes());
+        put_bytes(&mut out, state.config.to_toml_string().as_bytes());
+        match &state.sim {
+            Some(sim) => {
+                out.push(1);
+                put_bytes(&mut out, &super::snapshot::save(sim)?);
+            }
+            None => out.push(0),
+        }
+        Ok(out)
+    }
+
+    /// Rebuilds a snapshot from [`Model::serialize`]'s bytes, possibly written by another
+    /// process (deserializeFMUstate).
+    pub fn deserialize(&self, bytes: &[u8]) -> CallResult<SavedState> {
+        let mut r = Reader { bytes, pos: 0 };
+        if r.take(8)? != STATE_MAGIC {
+            return Err("the bytes are not a serialized acdep FMU state".into());
+        }
+        let version = u32::from_le_bytes(r.array()?);
+        if version != STATE_FORMAT_VERSION {
+            return Err(format!(
+                "serialized FMU state format version {version} is not supported (this FMU reads \
+                 version {STATE_FORMAT_VERSION})"
+            ));
+        }
+        let token = r.bytes()?;
+        if token != self.token.as_bytes() {
+            return Err(format!(
+                "the serialized FMU state belongs to another FMU (token {}), not this one ({})",
+                String::from_utf8_lossy(token),
+                self.token
+            ));
+        }
+        let phase = phase_from_code(r.take(1)?[0])?;
+        let start_time = f64::from_le_bytes(r.array()?);
+        let comm_time = f64::from_le_bytes(r.array()?);
+        let toml = std::str::from_utf8(r.bytes()?).map_err(|_| "corrupt case in FMU state")?;
+        let config = CaseConfig::from_toml_str(toml).map_err(|e| e.to_string())?;
+        let sim = match r.take(1)?[0] {
+            0 => None,
+            1 => {
+                let case = Case::new(config.clone()).map_err(|e| e.to_string())?;
+                let mut sim = Simulation::new(case).map_err(|e| e.to_string())?;
+                super::snapshot::restore(&mut sim, r.bytes()?)?;
+                Some(sim)
+            }
+            other => return Err(format!("corrupt FMU state (simulation flag {other})")),
+        };
+        if r.pos != bytes.len() {
+            return Err(format!(
+                "corrupt FMU state: {} trailing bytes",
+                bytes.len() - r.pos
+            ));
+        }
+        Ok(SavedState {
+            phase,
+            start_time,
+            comm_time,
+            config,
+            sim,
+        })
+    }
+}
+
+fn c_string(s: &str) -> std::ffi::CString {
+    std::ffi::CString::new(s.replace('\0', " ")).expect("NULs replaced")
+}
+
+fn phase_code(p: Phase) -> u8 {
+    match p {
+        Phase::Instantiated => 0,
+        Phase::Initialization => 1,
+        Phase::Step => 2,
+        Phase::Failed => 3,
+        Phase::Terminated => 4,
+    }
+}
+
+fn phase_from_code(c: u8) -> CallResult<Phase> {
+    Ok(match c {
+        0 => Phase::Instantiated,
+        1 => Phase::Initialization,
+        2 => Phase::Step,
+        3 => Phase::Failed,
+        4 => Phase::Terminated,
+        _ => return Err(format!("corrupt FMU state (phase {c})")),
+    })
+}
+
+fn put_bytes(out: &mut Vec<u8>, bytes: &[u8]) {
+    out.extend_from_slice(&(bytes.len() as u64).to_le_bytes());
+    out.extend_from_slice(bytes);
+}
+
+struct Reader<'a> {
+    bytes: &'a [u8],
+    pos: usize,
+}
+
+impl<'a> Reader<'a> {
+    fn take(&mut self, n: usize) -> CallResult<&'a [u8]> {
+        let end = self
+            .pos
+            .checked_add(n)
+            .filter(|&e| e <= self.bytes.len())
+            .ok_or("truncated FMU state")?;
+        let s = &self.bytes[self.pos..end];
+        self.pos = end;
+        Ok(s)
+    }
+    fn array<const N: usize>(&mut self) -> CallResult<[u8; N]> {
+        Ok(self.take(N)?.try_into().expect("length N"))
+    }
+    fn bytes(&mut self) -> CallResult<&'a [u8]> {
+        let n = u64::from_le_bytes(self.array()?);
+        let n = usize::try_from(n).map_err(|_| "corrupt FMU state length")?;
+        self.take(n)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::cell::RefCell;
+    use std::rc::Rc;
+
+    fn model() -> (Model, Rc<RefCell<Vec<String>>>) {
+        let log = Rc::new(RefCell::new(Vec::new()));
+        let sink = log.clone();
+        let text = CaseConfig::default_case().to_toml_string();
+        let token = instantiation_token(&text);
+        let m = Model::new(
+            "test",
+            &token,
+            CaseConfig::from_toml_str(&text).unwrap(),
+            Box::new(move |_, cat, msg| sink.borrow_mut().push(format!("{cat}: {msg}"))),
+        );
+        (m, log)
+    }
+
+    fn entry(q: Quantity) -> usize {
+        VARIABLES.iter().position(|v| v.quantity == q).unwrap()
+    }
+
+    #[test]
+    fn token_depends_on_the_case_text() {
+        let a = instantiation_token("a");
+        assert_ne!(a, instantiation_token("b"));
+        assert_eq!(a.len(), 38);
+        assert!(a.starts_with('{') && a.ends_with('}'));
+    }
+
+    #[test]
+    fn invalid_inputs_are_rejected_with_a_message_and_change_nothing() {
+        let (mut m, _) = model();
+        let f = entry(Quantity::FieldFrequency);
+        let before = m.get_real(f, 0).unwrap();
+        let err = m.set_real(f, 0, f64::NAN).unwrap_err();
+        assert!(err.contains("field.frequency"), "{err}");
+        let err = m.set_real(f, 0, -1e5).unwrap_err();
+        assert!(err.contains("> 0"), "{err}");
+        assert_eq!(m.get_real(f, 0).unwrap(), before);
+        let a = entry(Quantity::FieldAmplitude);
+        assert!(m.set_real(a, 0, -1.0).is_err());
+        assert!(m.set_string(entry(Quantity::Fidelity), 0, "exact").is_err());
+        assert!(m.set_integer(entry(Quantity::DomainNx), 0, -3).is_err());
+    }
+
+    #[test]
+    fn outputs_need_initialization_and_outputs_cannot_be_set() {
+        let (mut m, _) = model();
+        assert!(m.get_real(entry(Quantity::X), 0).is_err());
+        assert!(m.set_real(entry(Quantity::X), 0, 1.0).is_err());
+        assert!(m.do_step(0.0, 1e-3).is_err());
+        assert!(m.exit_initialization().is_err());
+    }
+
+    #[test]
+    fn errors_are_logged_even_with_logging_off_and_calls_only_with_it_on() {
+        let (mut m, log) = model();
+        m.trace(|| "call".into());
+        assert!(log.borrow().is_empty());
+        m.fail("fmi2DoStep", "bad");
+        assert_eq!(log.borrow().len(), 1);
+        assert!(log.borrow()[0].starts_with("logStatusError: fmi2DoStep: bad"));
+        m.set_debug_logging(true, &["logCalls".into()]).unwrap();
+        m.trace(|| "call".into());
+        assert_eq!(log.borrow().len(), 2);
+        assert!(m.set_debug_logging(true, &["nonsense".into()]).is_err());
+    }
+
+    #[test]
+    fn serialized_state_rejects_foreign_and_corrupt_bytes() {
+        let (m, _) = model();
+        let state = m.save().unwrap();
+        let bytes = m.serialize(&state).unwrap();
+        assert!(m.deserialize(&bytes).is_ok());
+        assert!(m.deserialize(&bytes[..bytes.len() - 1]).is_err());
+        assert!(m.deserialize(b"garbage").is_err());
+        let mut other = bytes.clone();
+        other[8] = 99; // format version
+        assert!(m.deserialize(&other).unwrap_err().contains("version"));
+    }
+
+    #[test]
+    fn load_case_checks_the_token_and_reports_a_missing_folder() {
+        let err = load_case(Some(std::path::Path::new("/nonexistent/acdep")), "{x}").unwrap_err();
+        assert!(err.contains("resources"), "{err}");
+        let default = CaseConfig::default_case().to_toml_string();
+        let token = instantiation_token(&default);
+        assert!(load_case(None, &token).is_ok());
+        assert!(load_case(None, "{other}").is_err());
+    }
+}

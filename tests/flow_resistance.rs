@@ -6,7 +6,9 @@
 //! (`docs/flow.md`), so it is symmetric to the solver tolerance at every resolution; the
 //! asymmetry measured here is that of the iterative solves (tolerance 1e-9).
 
-use acdep::flow::{mobility, single_particle_resistance, RigidMotion, StokesSolver};
+use acdep::flow::{
+    mobility, single_particle_resistance, MobilityWorkspace, RigidMotion, StokesSolver,
+};
 use acdep::geometry::Circle;
 use acdep::grid::Grid;
 use acdep::Error;
@@ -194,6 +196,21 @@ fn two_particles_pushed_along_their_line_of_centres_move_faster_than_one() {
     // Mirror symmetry x -> -x of the pair: equal speeds, no rotation, no sideways drift.
     assert!((v2[0] - v2[3]).abs() < 1e-6 * v2[0]);
     assert!(v2[1].abs() < 1e-6 * v2[0] && v2[2].abs() < 1e-6 * v2[0]);
+    // The allocation-free workspace gives the same velocities, also when reused across sizes.
+    let mut workspace = MobilityWorkspace::new(2);
+    let mut w2 = [0.0; 6];
+    for _ in 0..2 {
+        workspace
+            .solve(&r2, &[force, 0.0, 0.0, force, 0.0, 0.0], &mut w2)
+            .unwrap();
+        assert!(w2
+            .iter()
+            .zip(&v2)
+            .all(|(a, b)| (a - b).abs() <= 1e-12 * v2[0]));
+    }
+    let mut w1 = [0.0; 3];
+    workspace.solve(&r1, &[force, 0.0, 0.0], &mut w1).unwrap();
+    assert!((w1[0] - v1[0]).abs() <= 1e-12 * v1[0]);
 }
 
 #[test]

@@ -34,6 +34,8 @@ mod solver;
 
 pub use solver::StokesSolver;
 
+use nalgebra::{Cholesky, DVector, Dyn};
+
 use crate::error::{Error, Result};
 use crate::geometry::Circle;
 use crate::grid::Grid;
@@ -61,8 +63,9 @@ pub struct HydrodynamicLoad {
 
 /// The mobility problem: the rigid motions `V` (order p0.ux, p0.uy, p0.omega, p1.ux, ...) of
 /// force- and torque-free particles under the applied loads `F` (same order), `R V = F`, by the
-/// Cholesky factorisation of `R` (it allocates one 3N x 3N matrix). Errors when the sizes differ,
-/// when `R` is not positive definite or when an input is not finite.
+/// Cholesky factorisation of `R` (it allocates one 3N x 3N matrix; [`MobilityWorkspace`] does
+/// not). Errors when the sizes differ, when `R` is not positive definite or when an input is not
+/// finite.
 ///
 /// ```
 /// use acdep::flow::mobility;
@@ -73,6 +76,72 @@ pub struct HydrodynamicLoad {
 /// assert!((v[0] - 0.1).abs() < 1e-15 && (v[2] - 0.5).abs() < 1e-15);
 /// ```
 pub fn mobility(resistance: &DMatrix<f64>, applied: &[f64], out: &mut [f64]) -> Result<()> {
+    check_mobility(resistance, applied, out)?;
+    let chol = resistance.clone().cholesky().ok_or_else(|| {
+        Error::Solver("mobility: the resistance matrix is not positive definite".into())
+    })?;
+    let v = chol.solve(&DVector::from_column_slice(applied));
+    out.copy_from_slice(v.as_slice());
+    Ok(())
+}
+
+/// A reusable workspace for the mobility problem `R V = F`: the Cholesky factorisation reuses one
+/// 3N x 3N buffer, so that repeated solves (one per time step) allocate nothing once the size has
+/// been seen.
+///
+/// ```
+/// use acdep::flow::MobilityWorkspace;
+/// use nalgebra::DMatrix;
+/// let r = DMatrix::from_row_slice(3, 3, &[10.0, 1.0, 0.0, 1.0, 10.0, 0.0, 0.0, 0.0, 4.0]);
+/// let mut workspace = MobilityWorkspace::new(1);
+/// let mut v = [0.0; 3];
+/// workspace.solve(&r, &[9.0, 0.0, 2.0], &mut v).unwrap();
+/// assert!((v[0] - 10.0 / 11.0).abs() < 1e-14 && (v[2] - 0.5).abs() < 1e-15);
+/// ```
+#[derive(Debug, Clone)]
+pub struct MobilityWorkspace {
+    buffer: Option<DMatrix<f64>>,
+    rhs: DVector<f64>,
+}
+
+impl MobilityWorkspace {
+    /// A workspace for up to `particles` particles (it grows, allocating, if given more).
+    pub fn new(particles: usize) -> Self {
+        MobilityWorkspace {
+            buffer: Some(DMatrix::zeros(3 * particles, 3 * particles)),
+            rhs: DVector::zeros(3 * particles),
+        }
+    }
+
+    /// `out = R^-1 applied` by Cholesky; the same checks and errors as [`mobility`].
+    pub fn solve(
+        &mut self,
+        resistance: &DMatrix<f64>,
+        applied: &[f64],
+        out: &mut [f64],
+    ) -> Result<()> {
+        let n = check_mobility(resistance, applied, out)?;
+        let mut m = match self.buffer.take() {
+            Some(b) if b.nrows() == n && b.ncols() == n => b,
+            _ => DMatrix::zeros(n, n),
+        };
+        m.copy_from(resistance);
+        let chol: Cholesky<f64, Dyn> = Cholesky::new(m).ok_or_else(|| {
+            Error::Solver("mobility: the resistance matrix is not positive definite".into())
+        })?;
+        if self.rhs.len() != n {
+            self.rhs = DVector::zeros(n);
+        }
+        self.rhs.copy_from_slice(applied);
+        chol.solve_mut(&mut self.rhs);
+        out.copy_from_slice(self.rhs.as_slice());
+        self.buffer = Some(chol.unpack());
+        Ok(())
+    }
+}
+
+/// Checks the sizes and finiteness of a mobility problem; returns 3N.
+fn check_mobility(resistance: &DMatrix<f64>, applied: &[f64], out: &[f64]) -> Result<usize> {
     let n = resistance.nrows();
     if resistance.ncols() != n || applied.len() != n || out.len() != n {
         return Err(Error::State(format!(
@@ -88,12 +157,7 @@ pub fn mobility(resistance: &DMatrix<f64>, applied: &[f64], out: &mut [f64]) -> 
             "mobility: the resistance matrix or the applied loads are not finite".into(),
         ));
     }
-    let chol = resistance.clone().cholesky().ok_or_else(|| {
-        Error::Solver("mobility: the resistance matrix is not positive definite".into())
-    })?;
-    let v = chol.solve(&nalgebra::DVector::from_column_slice(applied));
-    out.copy_from_slice(v.as_slice());
-    Ok(())
+    Ok(n)
 }
 
 /// The 3x3 resistance matrix (order ux, uy, omega; units `mu`, `mu a`, `mu a^2`) of one isolated

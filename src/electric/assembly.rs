@@ -295,7 +295,9 @@ impl Discretisation {
         } else {
             0
         };
-        let mut best: Option<(f64, (usize, usize))> = None;
+        // Candidate cells: the 4x3 (or 3x4) block around the link. Every face crossing lies on
+        // the perpendicular bisector of the link, so equidistant candidates come in mirror pairs:
+        // they share the correction equally, which keeps the scheme mirror-symmetric.
         let (i0, i1) = (
             ip.0.min(iq.0).saturating_sub(1),
             (ip.0.max(iq.0) + 1).min(g.nx - 1),
@@ -304,27 +306,41 @@ impl Discretisation {
             ip.1.min(iq.1).saturating_sub(1),
             (ip.1.max(iq.1) + 1).min(g.ny - 1),
         );
+        let mut nearest = f64::INFINITY;
         for j in j0..=j1 {
             for i in i0..=i1 {
-                if self.medium[g.index(i, j)] != medium {
-                    continue;
-                }
-                let d = (g.cell_center(i, j) - point).norm_squared();
-                if best.is_none_or(|(bd, _)| d < bd) {
-                    best = Some((d, (i, j)));
+                if self.medium[g.index(i, j)] == medium {
+                    nearest = nearest.min((g.cell_center(i, j) - point).norm_squared());
                 }
             }
         }
-        if let Some((_, cell)) = best {
-            self.push_correction(
-                p,
-                q,
-                g.index(cell.0, cell.1),
-                cell,
-                medium,
-                tangential,
-                scale,
-            );
+        if nearest.is_finite() {
+            let tie = nearest * (1.0 + 1e-9) + 1e-300;
+            let mut ties = [(0usize, 0usize); 4];
+            let mut count = 0;
+            for j in j0..=j1 {
+                for i in i0..=i1 {
+                    if self.medium[g.index(i, j)] == medium
+                        && (g.cell_center(i, j) - point).norm_squared() <= tie
+                        && count < ties.len()
+                    {
+                        ties[count] = (i, j);
+                        count += 1;
+                    }
+                }
+            }
+            let share = scale / count as f64;
+            for &cell in &ties[..count] {
+                self.push_correction(
+                    p,
+                    q,
+                    g.index(cell.0, cell.1),
+                    cell,
+                    medium,
+                    tangential,
+                    share,
+                );
+            }
         }
         beta
     }

@@ -740,7 +740,8 @@ impl Simulation {
                 dv2 += (self.loads.vel_dep[i].xy() - self.history.vel_prev[i].xy()).norm_squared();
                 dx2 += (self.pos[i] - self.history.pos_prev[i]).norm_squared();
             }
-            if dx2 > 0.0 && dv2 > 0.0 {
+            // Below ~1e-9 a of motion the secant quotient is rounding noise, not a Jacobian.
+            if dx2 > 1e-18 && dv2 > 0.0 {
                 dtau = dtau.min(0.5 * (dx2 / dv2).sqrt());
             }
             dtau = dtau.min(2.0 * self.history.dtau_prev);

@@ -2,7 +2,9 @@
 
 mod forces;
 mod fmu;
+mod plot;
 mod resistance;
+mod run;
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -21,6 +23,7 @@ fn run(args: &[String]) -> Result<(), String> {
         Some("forces") => forces::run(&args[1..]),
         Some("fmu") => fmu::run(&args[1..]),
         Some("resistance") => resistance::run(&args[1..]),
+        Some("run") => run::run(&args[1..]),
         Some("flow") => resistance::run_flow(&args[1..]),
         _ => Err("usage: acdep <forces|resistance|run|fmu> [CASE.toml] [options]".into()),
     }

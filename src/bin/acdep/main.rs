@@ -25,6 +25,6 @@ fn run(args: &[String]) -> Result<(), String> {
         Some("resistance") => resistance::run(&args[1..]),
         Some("run") => run::run(&args[1..]),
         Some("flow") => resistance::run_flow(&args[1..]),
-        _ => Err("usage: acdep <forces|resistance|run|fmu> [CASE.toml] [options]".into()),
+        _ => Err("usage: acdep <forces|resistance|flow|run|fmu> [CASE.toml] [options]".into()),
     }
 }

@@ -1,7 +1,7 @@
 //! `acdep`: command-line entry to the kernel.
 
-mod forces;
 mod fmu;
+mod forces;
 mod plot;
 mod resistance;
 mod run;

@@ -20,8 +20,8 @@
 //! positions its particles visit.
 //!
 //! Nodes: along each axis the centre's distance to the wall, `g = half_width - r - |x|`, is sampled
-//! at `g = g_min 2^k` (geometric towards the wall, where the resistance grows fast) until the box
-//! centre, which is always a node. Positions closer to the wall than `g_min` use the node at
+//! at `g = g_min 2^k` up to one radius (geometric towards the wall, where the resistance grows
+//! fast), then every radius until the box centre, which is always a node. Positions closer to the wall than `g_min` use the node at
 //! `g_min` (the contact force keeps particles about a grid cell off the wall).
 
 use crate::error::{Error, Result};
@@ -78,10 +78,11 @@ pub fn quadrant_nodes(half: f64, radius: f64, g_min: f64) -> Vec<f64> {
     if x_max <= 0.0 {
         return vec![0.0];
     }
+    // Geometric in the wall gap up to one radius, then every radius to the centre.
     let mut g = g_min;
     while half - radius - g > 0.0 {
         xs.push(half - radius - g);
-        g *= 2.0;
+        g = if g < 1.0 { (2.0 * g).min(1.0) } else { g + 1.0 };
     }
     xs.push(0.0);
     xs.reverse();
@@ -250,10 +251,11 @@ mod tests {
         for w in xs.windows(2) {
             assert!(w[1] > w[0]);
         }
-        // Gaps to the wall halve from node to node near the wall.
+        // Gaps to the wall halve from node to node near the wall, then grow by one radius.
         let n = xs.len();
         let g = |x: f64| 9.0 - x;
         assert!((g(xs[n - 2]) / g(xs[n - 1]) - 2.0).abs() < 1e-12);
+        assert!((g(xs[1]) - g(xs[2]) - 1.0).abs() < 1e-12);
     }
 
     /// A bilinear function is reproduced exactly, and the mirror signs follow the box symmetry.

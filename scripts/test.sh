@@ -4,6 +4,8 @@
 # missing, a Python venv under .venv). Used as is by .ci/run.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+echo "== system prerequisites (libclang for fmi-sys, python3-venv)"
+bash tests/fmu/prereqs.sh
 
 echo "== cargo fmt --check"
 cargo fmt --all -- --check
@@ -11,3 +13,5 @@ echo "== cargo clippy -D warnings"
 cargo clippy --all-targets -- -D warnings
 echo "== cargo test (release)"
 cargo test --release
+echo "== FMU: package both FMUs, fmpy validate, fmutool -check, pytest in .venv, examples"
+bash tests/fmu/run.sh

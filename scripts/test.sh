@@ -13,5 +13,7 @@ echo "== cargo clippy -D warnings"
 cargo clippy --all-targets -- -D warnings
 echo "== cargo test (release)"
 cargo test --release
+echo "== C/C++ ABI: install into a temporary prefix, build tests and examples against it, run, valgrind"
+bash tests/abi/run.sh
 echo "== FMU: package both FMUs, fmpy validate, fmutool -check, pytest in .venv, examples"
 bash tests/fmu/run.sh

@@ -1,0 +1,124 @@
+#!/usr/bin/env bash
+# C/C++ ABI tests of acdep (issue 5), run by scripts/test.sh:
+#  1. builds the release library and installs header, C++ wrapper, libraries, pkg-config file and
+#     CMake package config into a temporary prefix (scripts/install.sh);
+#  2. compiles the C and C++ tests and the examples against the INSTALLED files only, through
+#     pkg-config (and, where cmake is available, through find_package(acdep)), with -Werror;
+#  3. runs them (the examples on a short dipole-model run), the C test also linked statically, and
+#     the C test under valgrind memcheck (no leak, no invalid access: --error-exitcode).
+# Installs gcc/g++/pkg-config/valgrind/cmake with apt-get when missing. Prints "N passed, M failed".
+set -uo pipefail
+root=$(cd "$(dirname "$0")/../.." && pwd)
+cd "$root"
+
+missing=()
+for tool in gcc g++ pkg-config valgrind cmake make; do
+    command -v "$tool" > /dev/null || missing+=("$tool")
+done
+if [ ${#missing[@]} -gt 0 ]; then
+    packages=()
+    for tool in "${missing[@]}"; do
+        case $tool in gcc) packages+=(gcc) ;; g++) packages+=(g++) ;; pkg-config) packages+=(pkgconf) ;;
+            *) packages+=("$tool") ;; esac
+    done
+    echo "abi: installing ${packages[*]}"
+    apt-get update -qq > /dev/null && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq \
+        --no-install-recommends "${packages[@]}" > /dev/null || { echo "abi: apt-get failed"; exit 1; }
+fi
+
+work=$(mktemp -d "${TMPDIR:-/tmp}/acdep-abi.XXXXXX")
+trap 'rm -rf "$work"' EXIT
+prefix=$work/prefix
+bash scripts/install.sh "$prefix" || { echo "abi: install failed"; exit 1; }
+export PKG_CONFIG_PATH=$prefix/lib/pkgconfig
+# Runtime lookup of the installed shared library (an rpath, as an installed program would have).
+rpath=-Wl,-rpath,$prefix/lib
+cases=$root/tests/abi
+build=$work/build
+mkdir -p "$build"
+cflags=(-Wall -Wextra -Werror -pedantic -O1 -g)
+
+passed=0
+failed=0
+step() {
+    local name=$1
+    shift
+    echo "-- $name"
+    if "$@"; then
+        passed=$((passed + 1))
+    else
+        failed=$((failed + 1))
+        echo "abi: FAILED: $name"
+    fi
+}
+
+# The header on its own, in every language mode it claims: C99, C11, C++ (via the wrapper).
+header_c99() { echo '#include <acdep.h>' | gcc -std=c99 -pedantic -Werror -Wall -fsyntax-only $(pkg-config --cflags acdep) -x c -; }
+header_cpp() { echo '#include <acdep.hpp>' | g++ -std=c++17 -pedantic -Werror -Wall -Wextra -fsyntax-only $(pkg-config --cflags acdep) -x c++ -; }
+step "acdep.h compiles as C99" header_c99
+step "acdep.hpp compiles as C++17" header_cpp
+
+build_c() { gcc -std=c11 "${cflags[@]}" tests/abi/test_c.c $(pkg-config --cflags --libs acdep) "$rpath" -lpthread -lm -o "$build/test_c"; }
+build_c_static() { gcc -std=c11 "${cflags[@]}" tests/abi/test_c.c $(pkg-config --cflags acdep) "$prefix/lib/libacdep.a" $(pkg-config --static --libs-only-l acdep | sed 's/-lacdep//') -lm -o "$build/test_c_static"; }
+build_cpp() { g++ -std=c++17 "${cflags[@]}" tests/abi/test_cpp.cpp $(pkg-config --cflags --libs acdep) "$rpath" -pthread -o "$build/test_cpp"; }
+build_examples() {
+    gcc -std=c11 "${cflags[@]}" examples/c/two_particles.c $(pkg-config --cflags --libs acdep) "$rpath" -lm -o "$build/two_particles" &&
+        g++ -std=c++17 "${cflags[@]}" examples/cpp/field_switching.cpp $(pkg-config --cflags --libs acdep) "$rpath" -o "$build/field_switching"
+}
+step "build C test (pkg-config)" build_c
+step "build C test, static libacdep.a (pkg-config --static)" build_c_static
+step "build C++ test (pkg-config)" build_cpp
+step "build examples (pkg-config)" build_examples
+
+no_shared_lib() { ! ldd "$build/test_c_static" | grep -q libacdep; }
+step "static test binary does not load libacdep.so" no_shared_lib
+step "run C test" "$build/test_c" "$cases"
+step "run C test (static)" "$build/test_c_static" "$cases" --quick
+step "run C++ test" "$build/test_cpp" "$cases"
+run_two_particles() {
+    "$build/two_particles" --case "$cases/dipole_pair.toml" --duration 0.1 --interval 0.01 | tee "$build/two.txt" &&
+        # The unlike pair at 100 kHz turns from 45 degrees towards the perpendicular, steadily.
+        awk '!/^#/ { if (n++ && $2 <= last) bad = 1; last = $2 } END { exit !(n == 11 && !bad && last > 70.0) }' "$build/two.txt"
+}
+run_field_switching() {
+    "$build/field_switching" --case "$cases/dipole_pair.toml" --duration 0.1 > "$build/fs.txt" &&
+        tail -n 4 "$build/fs.txt" &&
+        # The controller switched and held the angle within 5 degrees of 45 in the second half.
+        awk '/switches; second half/ { found = 1; sw = $2; max = $(NF - 1) } END { exit !(found && sw > 2 && max < 5.0) }' "$build/fs.txt"
+}
+step "example two_particles (short dipole run)" run_two_particles
+step "example field_switching (short dipole run)" run_field_switching
+
+memcheck() {
+    valgrind --quiet --error-exitcode=99 --leak-check=full --show-leak-kinds=all \
+        --errors-for-leak-kinds=definite,indirect,possible --track-origins=yes \
+        "$build/test_c" "$cases" --quick > "$build/valgrind.txt" 2>&1
+    local rc=$?
+    tail -n 3 "$build/valgrind.txt"
+    [ $rc -eq 0 ] || { grep -E "==[0-9]+==" "$build/valgrind.txt" | head -n 40; return 1; }
+}
+step "valgrind memcheck of the C test (no leak, no invalid access)" memcheck
+
+cmake_package() {
+    mkdir -p "$work/cmake" && cat > "$work/cmake/CMakeLists.txt" <<CMAKE
+cmake_minimum_required(VERSION 3.16)
+project(acdep_consumer C CXX)
+find_package(acdep 0.1 REQUIRED)
+add_executable(two_particles "$root/examples/c/two_particles.c")
+target_link_libraries(two_particles PRIVATE acdep::acdep m)
+add_executable(field_switching_static "$root/examples/cpp/field_switching.cpp")
+set_target_properties(field_switching_static PROPERTIES CXX_STANDARD 17)
+target_link_libraries(field_switching_static PRIVATE acdep::acdep_static)
+CMAKE
+    cmake -S "$work/cmake" -B "$work/cmake/build" -DCMAKE_PREFIX_PATH="$prefix" > "$work/cmake/log.txt" 2>&1 &&
+        cmake --build "$work/cmake/build" >> "$work/cmake/log.txt" 2>&1 &&
+        "$work/cmake/build/two_particles" --case "$cases/dipole_pair.toml" --duration 0.01 > /dev/null &&
+        "$work/cmake/build/field_switching_static" --case "$cases/dipole_pair.toml" --duration 0.01 > /dev/null ||
+        { tail -n 30 "$work/cmake/log.txt"; return 1; }
+}
+if command -v cmake > /dev/null; then
+    step "CMake find_package(acdep): shared and static targets build and run" cmake_package
+fi
+
+echo "abi: $passed passed, $failed failed"
+[ "$failed" -eq 0 ]

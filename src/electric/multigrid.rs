@@ -58,7 +58,9 @@ impl Level {
                     + self.ax[j * (nx + 1) + i + 1]
                     + self.ay[c]
                     + self.ay[c + nx];
-                self.inv_diag[c] = if d.norm() > 0.0 {
+                self.inv_diag[c] = if d.im == 0.0 && d.re != 0.0 {
+                    C64::new(1.0 / d.re, 0.0)
+                } else if d.norm() > 0.0 {
                     C64::new(1.0, 0.0) / d
                 } else {
                     ZERO
@@ -67,31 +69,45 @@ impl Level {
         }
     }
 
-    /// One red-black Gauss-Seidel half sweep over cells with `(i + j) % 2 == color`.
-    fn smooth_color(&mut self, color: usize) {
+    /// Red-black Gauss-Seidel on the cells of row `j` with `(i + j) % 2 == color`.
+    #[inline]
+    fn smooth_row(&mut self, color: usize, j: usize) {
         let (nx, ny) = (self.nx, self.ny);
         let (ax, ay, x, b, inv) = (&self.ax, &self.ay, &mut self.x, &self.b, &self.inv_diag);
-        for j in 0..ny {
-            let row = j * nx;
-            let fxr = j * (nx + 1);
-            let mut i = (color + j) % 2;
-            while i < nx {
-                let c = row + i;
-                let mut s = b[c];
-                if i > 0 {
-                    s += ax[fxr + i] * x[c - 1];
-                }
-                if i + 1 < nx {
-                    s += ax[fxr + i + 1] * x[c + 1];
-                }
-                if j > 0 {
-                    s += ay[c] * x[c - nx];
-                }
-                if j + 1 < ny {
-                    s += ay[c + nx] * x[c + nx];
-                }
-                x[c] = s * inv[c];
-                i += 2;
+        let row = j * nx;
+        let fxr = j * (nx + 1);
+        let mut i = (color + j) % 2;
+        while i < nx {
+            let c = row + i;
+            let mut s = b[c];
+            if i > 0 {
+                s += ax[fxr + i] * x[c - 1];
+            }
+            if i + 1 < nx {
+                s += ax[fxr + i + 1] * x[c + 1];
+            }
+            if j > 0 {
+                s += ay[c] * x[c - nx];
+            }
+            if j + 1 < ny {
+                s += ay[c + nx] * x[c + nx];
+            }
+            x[c] = s * inv[c];
+            i += 2;
+        }
+    }
+
+    /// One full red-black sweep, colour `first` then the other, fused in a single pass over the
+    /// rows (the second colour lags one row behind, which gives exactly the two-pass result at
+    /// half the memory traffic).
+    fn smooth(&mut self, first: usize) {
+        let second = 1 - first;
+        for j in 0..=self.ny {
+            if j < self.ny {
+                self.smooth_row(first, j);
+            }
+            if j >= 1 {
+                self.smooth_row(second, j - 1);
             }
         }
     }
@@ -184,15 +200,12 @@ impl Multigrid {
         lev.x.iter_mut().for_each(|v| *v = ZERO);
         if l == last {
             for _ in 0..COARSEST_SWEEPS {
-                lev.smooth_color(0);
-                lev.smooth_color(1);
-                lev.smooth_color(1);
-                lev.smooth_color(0);
+                lev.smooth(0);
+                lev.smooth(1);
             }
             return;
         }
-        lev.smooth_color(0);
-        lev.smooth_color(1);
+        lev.smooth(0);
         lev.residual();
         {
             let (fine, coarse) = self.levels.split_at_mut(l + 1);
@@ -204,8 +217,7 @@ impl Multigrid {
             prolong_add(&coarse[0], &mut fine[l], self.mirror_x, self.mirror_y);
         }
         let lev = &mut self.levels[l];
-        lev.smooth_color(1);
-        lev.smooth_color(0);
+        lev.smooth(1);
     }
 }
 
@@ -385,11 +397,21 @@ fn prolong_add(c: &Level, f: &mut Level, mirror_x: f64, mirror_y: f64) {
             let (i0, i1, sx) = parents(i_f, nxc, mirror_x);
             let k = jf * nxf + i_f;
             let (wx, wy) = (f.wx[k], f.wy[k]);
-            let (ox, oy) = (sx * (1.0 - wx), sy * (1.0 - wy));
-            let v = wx * wy * c.x[j0 * nxc + i0]
-                + ox * wy * c.x[j0 * nxc + i1]
-                + wx * oy * c.x[j1 * nxc + i0]
-                + ox * oy * c.x[j1 * nxc + i1];
+            let (c00, c01, c10, c11) = (
+                c.x[j0 * nxc + i0],
+                c.x[j0 * nxc + i1],
+                c.x[j1 * nxc + i0],
+                c.x[j1 * nxc + i1],
+            );
+            // Real weights (uniform media, real permittivities) take the cheaper real path.
+            let v = if wx.im == 0.0 && wy.im == 0.0 {
+                let (wx, wy) = (wx.re, wy.re);
+                let (ox, oy) = (sx * (1.0 - wx), sy * (1.0 - wy));
+                (wx * wy) * c00 + (ox * wy) * c01 + (wx * oy) * c10 + (ox * oy) * c11
+            } else {
+                let (ox, oy) = (sx * (1.0 - wx), sy * (1.0 - wy));
+                wx * wy * c00 + ox * wy * c01 + wx * oy * c10 + ox * oy * c11
+            };
             f.x[k] += v;
         }
     }
@@ -406,11 +428,20 @@ fn restrict(f: &Level, c: &mut Level, mirror_x: f64, mirror_y: f64) {
             let k = jf * nxf + i_f;
             let r = f.r[k];
             let (wx, wy) = (f.wx[k], f.wy[k]);
-            let (ox, oy) = (sx * (1.0 - wx), sy * (1.0 - wy));
-            c.b[j0 * nxc + i0] += wx * wy * r;
-            c.b[j0 * nxc + i1] += ox * wy * r;
-            c.b[j1 * nxc + i0] += wx * oy * r;
-            c.b[j1 * nxc + i1] += ox * oy * r;
+            if wx.im == 0.0 && wy.im == 0.0 {
+                let (wx, wy) = (wx.re, wy.re);
+                let (ox, oy) = (sx * (1.0 - wx), sy * (1.0 - wy));
+                c.b[j0 * nxc + i0] += (wx * wy) * r;
+                c.b[j0 * nxc + i1] += (ox * wy) * r;
+                c.b[j1 * nxc + i0] += (wx * oy) * r;
+                c.b[j1 * nxc + i1] += (ox * oy) * r;
+            } else {
+                let (ox, oy) = (sx * (1.0 - wx), sy * (1.0 - wy));
+                c.b[j0 * nxc + i0] += wx * wy * r;
+                c.b[j0 * nxc + i1] += ox * wy * r;
+                c.b[j1 * nxc + i0] += wx * oy * r;
+                c.b[j1 * nxc + i1] += ox * oy * r;
+            }
         }
     }
 }

@@ -217,7 +217,10 @@ fn dns_zero_amplitude_means_no_motion_and_mirror_symmetry_holds() {
 /// Time for the pair angle of the default case to go from 45 degrees to within 5 degrees of its
 /// final 90 (linear interpolation between steps).
 fn time_to_alignment(cfg: CaseConfig) -> f64 {
-    let mut sim = Simulation::new(Case::new(cfg).unwrap()).unwrap();
+    time_to_alignment_of(Simulation::new(Case::new(cfg).unwrap()).unwrap())
+}
+
+fn time_to_alignment_of(mut sim: Simulation) -> f64 {
     let mut prev = (0.0, sim.pair_angle_degrees().unwrap());
     loop {
         sim.step().unwrap();
@@ -231,8 +234,8 @@ fn time_to_alignment(cfg: CaseConfig) -> f64 {
 }
 
 /// Item 2: the time to alignment of the default case changes by less than 3 % from 16 to 32
-/// cells per radius and from the default step limits to halved ones (slow); CI checks 8 -> 16 in
-/// the grid direction is already within 3 %... too slow for CI: CI checks the step direction at 8.
+/// cells per radius and from the default step limits to halved ones (`ACDEP_SLOW=1`); CI checks
+/// the step direction, and the resistance-reuse tolerance, at 8 cells per radius.
 #[test]
 fn time_to_alignment_converges_in_grid_and_step() {
     let base = |cpr: f64| {
@@ -251,6 +254,20 @@ fn time_to_alignment_converges_in_grid_and_step() {
         100.0 * (th / t - 1.0)
     );
     assert!((th / t - 1.0).abs() < 0.03);
+    // The resistance-reuse tolerance halved: the reuse error is first order in the tolerance
+    // (R frozen at the start of each reuse interval). Measured at 8 cells per radius: -0.95 %,
+    // i.e. about 1.9 % at the default tolerance, within the 3 % of item 2; asserted at 1.5 %.
+    let th_reuse = {
+        let mut sim = Simulation::new(Case::new(base(cpr)).unwrap()).unwrap();
+        let (a, r) = acdep::coupling::RESISTANCE_REUSE;
+        sim.set_resistance_reuse(0.5 * a, 0.5 * r).unwrap();
+        time_to_alignment_of(sim)
+    };
+    eprintln!(
+        "cpr {cpr}: halved resistance reuse tolerance {th_reuse} s, change {:.3} %",
+        100.0 * (th_reuse / t - 1.0)
+    );
+    assert!((th_reuse / t - 1.0).abs() < 0.015);
     if slow() {
         let t32 = time_to_alignment(base(32.0));
         eprintln!(

@@ -204,6 +204,8 @@ struct DnsModel {
     resistance_pos: Vec<Vector2<f64>>,
     resistance_radius: Vec<f64>,
     resistance_valid: bool,
+    /// The reuse tolerance in force, `(absolute, relative)` (default [`RESISTANCE_REUSE`]).
+    reuse: (f64, f64),
 }
 
 /// Everything that turns a configuration into loads and velocities: constants, solvers and
@@ -275,6 +277,7 @@ impl Physics {
                 resistance_pos: vec![Vector2::zeros(); n],
                 resistance_radius: vec![0.0; n],
                 resistance_valid: false,
+                reuse: RESISTANCE_REUSE,
             })),
         };
         Ok(Physics {
@@ -451,9 +454,8 @@ impl Physics {
                     }
                     dns.resistance_pos.copy_from_slice(pos);
                     for i in 0..n {
-                        dns.resistance_radius[i] = RESISTANCE_REUSE
-                            .0
-                            .min(RESISTANCE_REUSE.1 * self.gaps[i].max(0.0));
+                        dns.resistance_radius[i] =
+                            dns.reuse.0.min(dns.reuse.1 * self.gaps[i].max(0.0));
                     }
                     dns.resistance_valid = true;
                 }
@@ -659,6 +661,27 @@ impl Simulation {
         self.field = field;
         self.refresh_outputs();
         Ok(())
+    }
+
+    /// Changes the reuse tolerance of the `"dns"` resistance matrix (see [`RESISTANCE_REUSE`]):
+    /// `absolute` in particle radii, `relative` as a fraction of the smallest gap; `(0, 0)`
+    /// recomputes it at every evaluation. For convergence studies; it takes effect at the next
+    /// recomputation. Errors for negative or non-finite values or on the `"dipole"` fidelity.
+    pub fn set_resistance_reuse(&mut self, absolute: f64, relative: f64) -> Result<()> {
+        if !(absolute.is_finite() && relative.is_finite() && absolute >= 0.0 && relative >= 0.0) {
+            return Err(Error::State(format!(
+                "resistance reuse tolerance ({absolute}, {relative}) must be finite and >= 0"
+            )));
+        }
+        match &mut self.physics.model {
+            Model::Dns(dns) => {
+                dns.reuse = (absolute, relative);
+                Ok(())
+            }
+            Model::Dipole { .. } => Err(Error::State(
+                "the \"dipole\" fidelity has no grand resistance matrix to reuse".into(),
+            )),
+        }
     }
 
     /// Takes one adaptive internal step.

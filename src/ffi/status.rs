@@ -319,6 +319,31 @@ mod tests {
     }
 
     #[test]
+    fn a_panic_in_a_handle_function_poisons_the_handle() {
+        let case =
+            crate::config::Case::from_toml_str(include_str!("../../tests/abi/dipole_pair.toml"))
+                .expect("the dipole test case is valid");
+        let sim = Simulation::new(case).expect("the dipole test case sets up");
+        let handle = Box::into_raw(Box::new(AcdepSim::new(sim)));
+        // SAFETY: a live handle, used from this thread only, freed below.
+        unsafe {
+            let status = guard_sim_mut("acdep_test_mut", handle, |_| panic!("kaput"));
+            assert_eq!(status, AcdepStatus::Internal);
+            let message = std::ffi::CStr::from_ptr((*handle).error_ptr());
+            assert!(message.to_str().unwrap().contains("kaput"));
+            // Every later call on the handle is refused, read-only ones included.
+            let status = guard_sim("acdep_test_read", handle, |_| Ok(()));
+            assert_eq!(status, AcdepStatus::Internal);
+            let message = std::ffi::CStr::from_ptr((*handle).error_ptr());
+            assert!(
+                message.to_str().unwrap().contains("unusable"),
+                "{message:?}"
+            );
+            drop(Box::from_raw(handle));
+        }
+    }
+
+    #[test]
     fn a_panic_becomes_a_status_and_a_message() {
         let status = guard("acdep_test", || panic!("boom"));
         assert_eq!(status, AcdepStatus::Internal);

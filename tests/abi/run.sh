@@ -6,24 +6,31 @@
 #     pkg-config (and, where cmake is available, through find_package(acdep)), with -Werror;
 #  3. runs them (the examples on a short dipole-model run), the C test also linked statically, and
 #     the C test under valgrind memcheck (no leak, no invalid access: --error-exitcode).
-# Installs gcc/g++/pkg-config/valgrind/cmake with apt-get when missing. Prints "N passed, M failed".
+# Installs gcc/g++/pkg-config/valgrind (and cmake, optional) with apt-get when missing. Prints "N passed, M failed".
 set -uo pipefail
 root=$(cd "$(dirname "$0")/../.." && pwd)
 cd "$root"
 
-missing=()
-for tool in gcc g++ pkg-config valgrind cmake make; do
-    command -v "$tool" > /dev/null || missing+=("$tool")
-done
-if [ ${#missing[@]} -gt 0 ]; then
-    packages=()
-    for tool in "${missing[@]}"; do
-        case $tool in gcc) packages+=(gcc) ;; g++) packages+=(g++) ;; pkg-config) packages+=(pkgconf) ;;
-            *) packages+=("$tool") ;; esac
-    done
+updated=
+apt_install() { # apt-get update once, then install the given Debian packages
+    if [ -z "$updated" ]; then
+        apt-get update -qq > /dev/null 2>&1 || return 1
+        updated=1
+    fi
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends "$@" > /dev/null 2>&1
+}
+packages=()
+command -v gcc > /dev/null || packages+=(gcc)
+command -v g++ > /dev/null || packages+=(g++)
+command -v pkg-config > /dev/null || packages+=(pkgconf)
+command -v valgrind > /dev/null || packages+=(valgrind)
+if [ ${#packages[@]} -gt 0 ]; then
     echo "abi: installing ${packages[*]}"
-    apt-get update -qq > /dev/null && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq \
-        --no-install-recommends "${packages[@]}" > /dev/null || { echo "abi: apt-get failed"; exit 1; }
+    apt_install "${packages[@]}" || { echo "abi: apt-get install ${packages[*]} failed"; exit 1; }
+fi
+# cmake is optional (the find_package check): installed when apt can, skipped otherwise.
+if ! command -v cmake > /dev/null; then
+    apt_install cmake make || echo "abi: cmake not available: skipping the find_package check"
 fi
 
 work=$(mktemp -d "${TMPDIR:-/tmp}/acdep-abi.XXXXXX")
@@ -87,6 +94,12 @@ run_field_switching() {
         awk '/switches; second half/ { found = 1; sw = $2; max = $(NF - 1) } END { exit !(found && sw > 2 && max < 5.0) }' "$build/fs.txt"
 }
 step "example two_particles (short dipole run)" run_two_particles
+run_two_particles_default() {
+    # The examples' default: the built-in case with the full DNS model, for two short intervals.
+    "$build/two_particles" --duration 0.0004 --interval 0.0002 | tee "$build/two_dns.txt" &&
+        awk '!/^#/ { n++; last = $2 } END { exit !(n == 3 && last > 45.0) }' "$build/two_dns.txt"
+}
+step "example two_particles (built-in DNS case, 0.4 ms)" run_two_particles_default
 step "example field_switching (short dipole run)" run_field_switching
 
 memcheck() {

@@ -14,6 +14,9 @@ use nalgebra::{DMatrix, Vector2};
 const PLUS: f64 = 1e-2;
 const MINUS: f64 = 2e-4;
 
+/// Conductivities of the two particles and whether they form a like pair.
+type Pair = (f64, f64, bool);
+
 fn slow() -> bool {
     std::env::var("ACDEP_SLOW").is_ok_and(|v| v == "1")
 }
@@ -57,7 +60,7 @@ fn run_pair_to(cfg: CaseConfig, target: f64, t_max: f64) -> (f64, f64) {
 /// slow: ++, --, +- from 30, 45, 60 degrees at 16.
 #[test]
 fn pairs_align_like_parallel_unlike_perpendicular_in_opposite_senses() {
-    let (cpr, starts, kinds): (f64, &[f64], &[(f64, f64, bool)]) = if slow() {
+    let (cpr, starts, kinds): (f64, &[f64], &[Pair]) = if slow() {
         (
             16.0,
             &[30.0, 45.0, 60.0],

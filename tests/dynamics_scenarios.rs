@@ -123,12 +123,12 @@ fn dist(sim: &Simulation, i: usize, j: usize) -> f64 {
     ((p[j].x - p[i].x).powi(2) + (p[j].y - p[i].y).powi(2)).sqrt() / 5e-6
 }
 
-/// Three mixed particles (`three_mixed.toml`: + - + in a triangle; and with the signs swapped,
-/// - + -): the two like particles chain along the field and the odd one sits against one of them,
+/// Three mixed particles (`three_mixed.toml`: "+ - +" in a triangle; and with the signs swapped,
+/// "- + -"): the two like particles chain along the field and the odd one sits against one of them,
 /// perpendicular to the field: an "L" (right angle at the touching like particle). From a line at
 /// 60 degrees to the field with the odd particle in the middle, they end in a straight chain
 /// perpendicular to the field, the odd particle between the two like ones. Both arrangements are
-/// stationary (velocities below 1e-6 of the initial ones, up to a slow rigid drift of the L).
+/// stationary (the chain's velocities below 1e-12 m/s; the L keeps a slow rigid drift).
 #[test]
 fn three_mixed_particles_end_in_stationary_arrangements() {
     for swap in [false, true] {
@@ -229,7 +229,7 @@ fn frequency_switching_turns_the_dissimilar_pair_and_back() {
     cfg.model.fidelity = Fidelity::Dipole;
     cfg.field.frequency = 1e7;
     let mut sim = Simulation::new(Case::new(cfg).unwrap()).unwrap();
-    let mut run_until = |sim: &mut Simulation, done: &dyn Fn(f64) -> bool| {
+    let run_until = |sim: &mut Simulation, done: &dyn Fn(f64) -> bool| {
         let t0 = sim.time();
         let mut prev = sim.pair_angle_degrees().unwrap();
         let mut monotone = true;

@@ -932,7 +932,7 @@ macro_rules! not_provided {
 not_provided! {
     fmi3GetDirectionalDerivative(unknowns: *const fmi3ValueReference, nUnknowns: usize,
         knowns: *const fmi3ValueReference, nKnowns: usize, seed: *const fmi3Float64, nSeed: usize,
-        sensitivity: *mut fmi3Float64, nSensitivity: usize) => "providesDirectionalDerivative=\"false\"";
+        sensitivity: *mut fmi3Float64, nSensitivity: usize) => "providesDirectionalDerivatives=\"false\"";
     fmi3GetAdjointDerivative(unknowns: *const fmi3ValueReference, nUnknowns: usize,
         knowns: *const fmi3ValueReference, nKnowns: usize, seed: *const fmi3Float64, nSeed: usize,
         sensitivity: *mut fmi3Float64, nSensitivity: usize) => "providesAdjointDerivatives=\"false\"";

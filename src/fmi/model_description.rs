@@ -192,7 +192,7 @@ pub fn fmi3(config: &CaseConfig, case_text: &str) -> String {
         out,
         "  <CoSimulation modelIdentifier=\"{MODEL_IDENTIFIER}\" needsExecutionTool=\"false\" \
          canBeInstantiatedOnlyOncePerProcess=\"false\" canGetAndSetFMUState=\"true\" \
-         canSerializeFMUState=\"true\" providesDirectionalDerivative=\"false\" \
+         canSerializeFMUState=\"true\" providesDirectionalDerivatives=\"false\" \
          providesAdjointDerivatives=\"false\" providesPerElementDependencies=\"false\" \
          canHandleVariableCommunicationStepSize=\"true\" maxOutputDerivativeOrder=\"0\" \
          providesIntermediateUpdate=\"false\" mightReturnEarlyFromDoStep=\"false\" \
@@ -307,6 +307,7 @@ mod tests {
         let text = config.to_toml_string();
         let xml2 = fmi2(&config, &text);
         let xml3 = fmi3(&config, &text);
+        assert!(xml3.contains("providesDirectionalDerivatives=\"false\""));
         assert!(xml2.contains("name=\"particle[2].force_x\""));
         assert!(xml2.contains("name=\"pair_angle\""));
         assert!(xml3.contains("name=\"particle.force_x\""));

@@ -426,19 +426,19 @@ impl ElectricSolver {
     }
 
     /// `|E|^2` at every cell centre (central differences of the potential, one-sided next to an
-    /// interface or a wall), units `E0^2`.
+    /// interface or a wall), units `E0^2`, index `j nx + i`; fills `out[..min(out.len(), cells)]`.
     pub fn field_magnitude_squared(&self, out: &mut [f64]) {
         let g = self.grid;
-        for j in 0..g.ny {
-            for i in 0..g.nx {
-                let e = stress::cell_field(&g, &self.phi, &self.disc.medium, i, j);
-                out[g.index(i, j)] = e[0].norm_sqr() + e[1].norm_sqr();
-            }
+        for (c, o) in out.iter_mut().enumerate().take(g.cell_count()) {
+            let e = stress::cell_field(&g, &self.phi, &self.disc.medium, c % g.nx, c / g.nx);
+            *o = e[0].norm_sqr() + e[1].norm_sqr();
         }
     }
 
     /// Time-averaged DEP force and torque on each particle (units `eps_f E0^2 a`, `eps_f E0^2 a^2`,
-    /// unit amplitude) from the Maxwell stress of the last solution (see [`stress`]).
+    /// unit amplitude) from the Maxwell stress of the last solution (see [`stress`]); `particles`
+    /// must be those of the last [`solve`](Self::solve). Zero loads before the first successful
+    /// solve. Fills `out[..min(out.len(), particles.len())]`.
     pub fn dep_loads(&self, particles: &[Circle], out: &mut [DepLoad]) {
         for (k, o) in out.iter_mut().enumerate().take(particles.len()) {
             *o = if self.solved {

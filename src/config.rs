@@ -22,6 +22,15 @@ pub const VACUUM_PERMITTIVITY: f64 = 8.8541878128e-12;
 /// Smallest particle radius accepted, in grid cells: below this the interface is not resolved.
 pub const MIN_CELLS_PER_RADIUS: f64 = 4.0;
 
+/// Largest field amplitude accepted (V/m, peak): far above the breakdown field of any liquid.
+pub const MAX_FIELD_AMPLITUDE: f64 = 1e10;
+
+/// Lowest frequency accepted (Hz). The model is quasi-static AC; `sigma / omega` must stay finite.
+pub const MIN_FREQUENCY: f64 = 1e-3;
+
+/// Highest frequency accepted (Hz): beyond, the quasi-static (electro-quasistatic) model fails.
+pub const MAX_FREQUENCY: f64 = 1e13;
+
 /// Largest grid accepted (cells). About 2 GiB of solver workspace at ~250 bytes per cell.
 pub const MAX_CELLS: usize = 8 * 1024 * 1024;
 
@@ -311,10 +320,49 @@ fn finite(key: &str, value: f64, unit: &str) -> Result<()> {
     }
 }
 
+/// Upper bounds of material values: beyond them (metals reach 6e7 S/m) sums and ratios of complex
+/// permittivities would overflow.
+const MAX_CONDUCTIVITY: f64 = 1e8;
+const MAX_RELATIVE_PERMITTIVITY: f64 = 1e6;
+
+fn at_most(key: &str, value: f64, limit: f64, unit: &str) -> Result<()> {
+    if value <= limit {
+        Ok(())
+    } else {
+        Err(Error::config(
+            key,
+            format!("{value:e} is not accepted: must be at most {limit:e} ({unit})"),
+        ))
+    }
+}
+
 /// Checks a field amplitude and frequency (used at start-up and whenever the field changes).
+///
+/// Besides sign and finiteness, both values must lie in a physical range
+/// ([`MAX_FIELD_AMPLITUDE`], [`MIN_FREQUENCY`]..[`MAX_FREQUENCY`]): far outside it the squared
+/// amplitude or `sigma / omega` overflow and the loads would no longer be finite numbers.
 pub fn validate_field(field: &FieldConfig) -> Result<()> {
     non_negative("field.amplitude", field.amplitude, "V/m, peak")?;
-    positive("field.frequency", field.frequency, "Hz")
+    if field.amplitude > MAX_FIELD_AMPLITUDE {
+        return Err(Error::config(
+            "field.amplitude",
+            format!(
+                "{:e} V/m is not accepted: must lie in [0, {MAX_FIELD_AMPLITUDE:e}] V/m (peak)",
+                field.amplitude
+            ),
+        ));
+    }
+    positive("field.frequency", field.frequency, "Hz")?;
+    if !(MIN_FREQUENCY..=MAX_FREQUENCY).contains(&field.frequency) {
+        return Err(Error::config(
+            "field.frequency",
+            format!(
+                "{:e} Hz is not accepted: must lie in [{MIN_FREQUENCY:e}, {MAX_FREQUENCY:e}] Hz",
+                field.frequency
+            ),
+        ));
+    }
+    Ok(())
 }
 
 impl Case {
@@ -332,6 +380,18 @@ impl Case {
             "dimensionless",
         )?;
         non_negative("fluid.conductivity", f.conductivity, "S/m")?;
+        at_most(
+            "fluid.conductivity",
+            f.conductivity,
+            MAX_CONDUCTIVITY,
+            "S/m",
+        )?;
+        at_most(
+            "fluid.relative_permittivity",
+            f.relative_permittivity,
+            MAX_RELATIVE_PERMITTIVITY,
+            "dimensionless",
+        )?;
         positive("fluid.viscosity", f.viscosity, "Pa s")?;
         validate_field(&config.field)?;
         if config.particles.is_empty() {
@@ -351,6 +411,18 @@ impl Case {
                 "dimensionless",
             )?;
             non_negative(&key("conductivity"), p.conductivity, "S/m")?;
+            at_most(
+                &key("conductivity"),
+                p.conductivity,
+                MAX_CONDUCTIVITY,
+                "S/m",
+            )?;
+            at_most(
+                &key("relative_permittivity"),
+                p.relative_permittivity,
+                MAX_RELATIVE_PERMITTIVITY,
+                "dimensionless",
+            )?;
             finite(&key("angle"), p.angle, "rad")?;
             let (hw, hh) = (0.5 * d.width, 0.5 * d.height);
             if p.x.abs() + p.radius >= hw || p.y.abs() + p.radius >= hh {
@@ -594,6 +666,22 @@ mod tests {
         assert_eq!(
             key_of(with(|c| c.field.amplitude = f64::NAN)),
             "field.amplitude"
+        );
+        assert_eq!(
+            key_of(with(|c| c.field.amplitude = f64::MAX)),
+            "field.amplitude"
+        );
+        assert_eq!(
+            key_of(with(|c| c.field.frequency = f64::MIN_POSITIVE)),
+            "field.frequency"
+        );
+        assert_eq!(
+            key_of(with(|c| c.field.frequency = 1e20)),
+            "field.frequency"
+        );
+        assert_eq!(
+            key_of(with(|c| c.particles[0].conductivity = 1e300)),
+            "particles[0].conductivity"
         );
         assert_eq!(
             key_of(with(|c| {

@@ -1,0 +1,70 @@
+//! "No allocation inside a time step": a counting global allocator around `Simulation::step`,
+//! after the set-up (and, for `"dipole"`, after the drag-table nodes the run needs were computed).
+
+use acdep::config::Fidelity;
+use acdep::{Case, CaseConfig, Simulation};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+
+struct Counting;
+static COUNT: AtomicUsize = AtomicUsize::new(0);
+static ON: AtomicBool = AtomicBool::new(false);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+        if ON.load(Ordering::Relaxed) {
+            COUNT.fetch_add(1, Ordering::Relaxed);
+        }
+        unsafe { System.alloc(l) }
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        unsafe { System.dealloc(p, l) }
+    }
+    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
+        if ON.load(Ordering::Relaxed) {
+            COUNT.fetch_add(1, Ordering::Relaxed);
+        }
+        unsafe { System.realloc(p, l, n) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+/// Allocations during `steps` steps, and how many of those steps recomputed the resistance.
+fn allocations_in_steps(sim: &mut Simulation, steps: usize) -> (usize, usize) {
+    let mut reports = [acdep::coupling::StepReport::default(); 64];
+    COUNT.store(0, Ordering::SeqCst);
+    ON.store(true, Ordering::SeqCst);
+    for r in reports.iter_mut().take(steps) {
+        *r = sim.step().unwrap();
+    }
+    ON.store(false, Ordering::SeqCst);
+    let recomputed = reports[..steps]
+        .iter()
+        .filter(|r| r.mobility.iterations > 0)
+        .count();
+    (COUNT.load(Ordering::SeqCst), recomputed)
+}
+
+/// One test function: the counter is global, so the two fidelities run one after the other.
+#[test]
+fn steps_do_not_allocate() {
+    let mut cfg = CaseConfig::default_case();
+    cfg.model.fidelity = Fidelity::Dipole;
+    let mut sim = Simulation::new(Case::new(cfg).unwrap()).unwrap();
+    sim.advance_to(0.1).unwrap(); // computes the drag nodes this run visits
+    assert_eq!(allocations_in_steps(&mut sim, 50).0, 0, "dipole");
+
+    let mut cfg = CaseConfig::default_case();
+    cfg.domain.cells_per_radius = Some(6.0);
+    let mut sim = Simulation::new(Case::new(cfg).unwrap()).unwrap();
+    sim.step().unwrap();
+    // Includes electric solves every step and resistance recomputations.
+    let (n, recomputed) = allocations_in_steps(&mut sim, 12);
+    assert_eq!(n, 0, "dns: {n} allocations in 12 steps");
+    assert!(
+        recomputed >= 1,
+        "the steps should include a resistance recomputation"
+    );
+}

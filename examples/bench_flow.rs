@@ -11,6 +11,36 @@ use acdep::grid::Grid;
 use nalgebra::{DMatrix, Vector2};
 use std::time::Instant;
 
+/// A clock for this thread: its CPU time from `/proc/thread-self/schedstat` (nanoseconds; on a
+/// shared machine this excludes the time the thread waits for a core, so ratios measured in one
+/// run are stable), or the wall clock where that file does not exist.
+struct Clock {
+    start: Instant,
+    cpu: Option<f64>,
+}
+
+fn thread_cpu_seconds() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    let ns: f64 = s.split_whitespace().next()?.parse().ok()?;
+    Some(1e-9 * ns)
+}
+
+impl Clock {
+    fn now() -> Self {
+        Clock {
+            start: Instant::now(),
+            cpu: thread_cpu_seconds(),
+        }
+    }
+
+    fn elapsed(&self) -> f64 {
+        match (self.cpu, thread_cpu_seconds()) {
+            (Some(a), Some(b)) => b - a,
+            _ => self.start.elapsed().as_secs_f64(),
+        }
+    }
+}
+
 fn main() {
     let max_side: usize = std::env::args()
         .nth(1)
@@ -53,33 +83,33 @@ fn main() {
         let mut checksum = 0.0;
         let mut stats = Default::default();
         for _ in 0..3 {
-            let t = Instant::now();
+            let t = Clock::now();
             for _ in 0..reps {
                 checksum += solver.apply_operator_once();
             }
-            apply = apply.min(t.elapsed().as_secs_f64() / reps as f64);
+            apply = apply.min(t.elapsed() / reps as f64);
             solver.clear_warm_starts();
-            let t = Instant::now();
+            let t = Clock::now();
             stats = solver
                 .solve_motion(&particles[..1], &motion, 1e-8, 200)
                 .expect("solve");
-            solve = solve.min(t.elapsed().as_secs_f64());
+            solve = solve.min(t.elapsed());
         }
         let stats: acdep::SolveStats = stats;
         let mut r = DMatrix::zeros(6, 6);
         solver.clear_warm_starts();
-        let t = Instant::now();
+        let t = Clock::now();
         let s2 = solver
             .resistance(&particles[..2], 1e-8, 200, &mut r)
             .expect("R2");
-        let r2 = t.elapsed().as_secs_f64();
+        let r2 = t.elapsed();
         let mut r = DMatrix::zeros(9, 9);
         solver.clear_warm_starts();
-        let t = Instant::now();
+        let t = Clock::now();
         let s3 = solver
             .resistance(&particles, 1e-8, 200, &mut r)
             .expect("R3");
-        let r3 = t.elapsed().as_secs_f64();
+        let r3 = t.elapsed();
         println!(
             "{:>6} {:>7} {:>10.2} {:>10.1} {:>6} {:>9.1} {:>9.2} {:>9} {:>9.2} {:>9}",
             format!("{side}^2"),

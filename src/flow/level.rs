@@ -95,8 +95,12 @@ pub(crate) struct Level {
     pub r: Vec<f64>,
     pub cut_links: Vec<CutLink>,
     pub solid_faces: Vec<SolidFace>,
-    /// Per-cell factors of the local Vanka systems.
-    pub vanka: Vec<f64>,
+    /// The distinct factor sets of the local Vanka systems (most cells, away from the bodies and
+    /// walls, share one), `VANKA_STRIDE` entries each; at most one per cell, preallocated.
+    pub vanka: Vec<[f64; VANKA_STRIDE]>,
+    /// Index into `vanka` of every cell's factors (a 4-byte index instead of 88 bytes of factors
+    /// per cell: the sweeps stream a quarter of the memory).
+    pub vanka_index: Vec<u32>,
     /// Connected component (through free faces) of every active cell; `u32::MAX` if inactive.
     pub component: Vec<u32>,
     /// Number of active cells of each component.
@@ -130,7 +134,8 @@ impl Level {
             r: vec![0.0; n],
             cut_links: Vec::with_capacity(if finest { perimeter_guess } else { 0 }),
             solid_faces: Vec::with_capacity(if finest { perimeter_guess } else { 0 }),
-            vanka: vec![0.0; VANKA_STRIDE * nx * ny],
+            vanka: Vec::with_capacity(nx * ny + 1),
+            vanka_index: vec![0; nx * ny],
             component: vec![u32::MAX; nx * ny],
             component_size: Vec::with_capacity(16),
             component_sum: Vec::with_capacity(16),
@@ -525,14 +530,17 @@ impl Level {
     pub fn factor_vanka(&mut self) {
         let (nx, ny, nu) = (self.nx, self.ny, self.nu);
         let w = nx + 1;
+        // Entry 0: the zero factors of inactive cells (never read by a sweep).
+        self.vanka.clear();
+        self.vanka.push([0.0; VANKA_STRIDE]);
         for j in 0..ny {
             for i in 0..nx {
                 let c = j * nx + i;
-                let out = &mut self.vanka[VANKA_STRIDE * c..VANKA_STRIDE * (c + 1)];
                 if !self.active[c] {
-                    out.iter_mut().for_each(|v| *v = 0.0);
+                    self.vanka_index[c] = 0;
                     continue;
                 }
+                let mut out = [0.0; VANKA_STRIDE];
                 let kw = j * w + i;
                 let ke = kw + 1;
                 let ks = nu + j * nx + i;
@@ -562,6 +570,22 @@ impl Level {
                 out[6..8].copy_from_slice(&zu);
                 out[8..10].copy_from_slice(&zv);
                 out[10] = if schur != 0.0 { 1.0 / schur } else { 0.0 };
+                // Share bit-identical factor sets with the last stored one or the cell below
+                // (runs of regular cells; the same values as storing them per cell).
+                let last = self.vanka.len() - 1;
+                let below = if j > 0 {
+                    self.vanka_index[c - nx] as usize
+                } else {
+                    0
+                };
+                self.vanka_index[c] = if self.vanka[last] == out {
+                    last as u32
+                } else if self.vanka[below] == out {
+                    below as u32
+                } else {
+                    self.vanka.push(out);
+                    last as u32 + 1
+                };
             }
         }
     }
@@ -574,42 +598,46 @@ impl Level {
         let (nx, ny, nu) = (self.nx, self.ny, self.nu);
         let oq = self.oq();
         let w = nx + 1;
-        let ncell = nx * ny;
-        for step in 0..ncell {
-            let c = if reverse { ncell - 1 - step } else { step };
-            if !self.active[c] {
-                continue;
+        // Nested row/column loops (no division per cell); same visiting order as
+        // `c = 0..nx ny` (or reversed).
+        for jj in 0..ny {
+            let j = if reverse { ny - 1 - jj } else { jj };
+            for ii in 0..nx {
+                let i = if reverse { nx - 1 - ii } else { ii };
+                let c = j * nx + i;
+                if !self.active[c] {
+                    continue;
+                }
+                let kw = j * w + i;
+                let ke = kw + 1;
+                let ks = nu + j * nx + i;
+                let kn = ks + nx;
+                let x = &self.x;
+                // Fixed faces hold x = 0 and b = 0, so their residual is 0 without a test.
+                let rw = self.b[kw] - self.row_u(x, kw, i, j);
+                let re = self.b[ke] - self.row_u(x, ke, i + 1, j);
+                let rs = self.b[ks] - self.row_v(x, ks, i, j);
+                let rn = self.b[kn] - self.row_v(x, kn, i, j + 1);
+                let rc = self.b[oq + c] - (x[ke] - x[kw] + x[kn] - x[ks]);
+                let f = &self.vanka[self.vanka_index[c] as usize];
+                let (zr0, zr1) = (f[0] * rw + f[1] * re, f[1] * rw + f[2] * re);
+                let (zr2, zr3) = (f[3] * rs + f[4] * rn, f[4] * rs + f[5] * rn);
+                // g^T A^-1 r: g = (-1, +1) on free faces (0 on fixed ones, whose z entries vanish).
+                let gz = f[6] * rw + f[7] * re + f[8] * rs + f[9] * rn;
+                let dq = (gz - rc) * f[10];
+                let x = &mut self.x;
+                x[kw] += omega * (zr0 - f[6] * dq);
+                x[ke] += omega * (zr1 - f[7] * dq);
+                x[ks] += omega * (zr2 - f[8] * dq);
+                x[kn] += omega * (zr3 - f[9] * dq);
+                x[oq + c] += omega * dq;
             }
-            let (i, j) = (c % nx, c / nx);
-            let kw = j * w + i;
-            let ke = kw + 1;
-            let ks = nu + j * nx + i;
-            let kn = ks + nx;
-            let x = &self.x;
-            // Fixed faces hold x = 0 and b = 0, so their residual is 0 without a test.
-            let rw = self.b[kw] - self.row_u(x, kw, i, j);
-            let re = self.b[ke] - self.row_u(x, ke, i + 1, j);
-            let rs = self.b[ks] - self.row_v(x, ks, i, j);
-            let rn = self.b[kn] - self.row_v(x, kn, i, j + 1);
-            let rc = self.b[oq + c] - (x[ke] - x[kw] + x[kn] - x[ks]);
-            let f = &self.vanka[VANKA_STRIDE * c..VANKA_STRIDE * (c + 1)];
-            let (zr0, zr1) = (f[0] * rw + f[1] * re, f[1] * rw + f[2] * re);
-            let (zr2, zr3) = (f[3] * rs + f[4] * rn, f[4] * rs + f[5] * rn);
-            // g^T A^-1 r: g = (-1, +1) on free faces (0 on fixed ones, whose z entries vanish).
-            let gz = f[6] * rw + f[7] * re + f[8] * rs + f[9] * rn;
-            let dq = (gz - rc) * f[10];
-            let x = &mut self.x;
-            x[kw] += omega * (zr0 - f[6] * dq);
-            x[ke] += omega * (zr1 - f[7] * dq);
-            x[ks] += omega * (zr2 - f[8] * dq);
-            x[kn] += omega * (zr3 - f[9] * dq);
-            x[oq + c] += omega * dq;
         }
     }
 }
 
-/// Entries stored per cell by [`Level::factor_vanka`].
-const VANKA_STRIDE: usize = 11;
+/// Entries of one factor set of [`Level::factor_vanka`].
+pub(crate) const VANKA_STRIDE: usize = 11;
 
 /// Prolongation weights of a MAC velocity component along its staggered direction (where nodes
 /// sit on cell centres): fine index `j` takes `(J, 3/4)` and `(J -+ 1, 1/4)`; beyond a wall the

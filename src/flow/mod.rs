@@ -25,7 +25,7 @@
 //!   cut links and the forced faces), so `R` is symmetric and positive definite to solver
 //!   tolerance; the torque is corrected for the difference `2 mu Omega pi a^2` between the
 //!   traction of `mu lap u` and that of the symmetric stress.
-//! * **Solver**: GMRES(12) preconditioned by one geometric multigrid V-cycle with multiplicative
+//! * **Solver**: flexible GMRES(10) preconditioned by one geometric multigrid V-cycle with multiplicative
 //!   Vanka box smoothing; every level rediscretises the immersed boundaries on its own grid from
 //!   the exact circles; the coarsest level is factorised densely once per configuration.
 

@@ -3,7 +3,8 @@
 //! finest-level operator, measured in the same run), the iteration count, and the cost of the
 //! grand resistance matrix of 2 and 3 particles as a multiple of one solve.
 //!
-//! `cargo run --release --example bench_flow [max_cells_per_side]` (default 1024).
+//! `cargo run --release --example bench_flow [max_cells_per_side]` (default 1024; sides 256, 512,
+//! ... up to it), or `BENCH_SIDES=300,320 cargo run ...` for a list of sides.
 
 use acdep::flow::{RigidMotion, StokesSolver};
 use acdep::geometry::Circle;
@@ -65,8 +66,16 @@ fn main() {
         "R3/solve",
         "R3_iters"
     );
-    let mut side = 256;
-    while side <= max_side {
+    let sides: Vec<usize> = match std::env::var("BENCH_SIDES") {
+        Ok(list) => list
+            .split(',')
+            .filter_map(|v| v.trim().parse().ok())
+            .collect(),
+        Err(_) => std::iter::successors(Some(256), |s| Some(s * 2))
+            .take_while(|&s| s <= max_side)
+            .collect(),
+    };
+    for side in sides {
         let grid = Grid::centered(side, side, 16.0, 16.0);
         let mut solver = StokesSolver::new(grid, 3);
         let motion = [RigidMotion {
@@ -124,6 +133,5 @@ fn main() {
             s3.iterations
         );
         std::hint::black_box(checksum);
-        side *= 2;
     }
 }

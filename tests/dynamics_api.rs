@@ -93,3 +93,48 @@ fn foreign_or_damaged_state_is_rejected() {
     let e = same.restore_state(&bad).unwrap_err().to_string();
     assert!(e.contains("version"), "{e}");
 }
+
+/// Landing on a communication point must not shrink the steps after it: a run cut into many short
+/// `advance_to` calls takes about one extra (shortened) step per call, not a cascade of small
+/// steps regrowing by doubling, and reaches the same state within the time-integration error.
+#[test]
+fn communication_points_do_not_multiply_internal_steps() {
+    let t_end = 0.05;
+    let mut whole = Simulation::new(dipole_default()).unwrap();
+    whole.advance_to(t_end).unwrap();
+    let mut cut = Simulation::new(dipole_default()).unwrap();
+    let calls = 50;
+    for k in 1..=calls {
+        cut.advance_to(t_end * k as f64 / calls as f64).unwrap();
+    }
+    let (n_whole, n_cut) = (whole.steps_taken(), cut.steps_taken());
+    eprintln!("internal steps: one call {n_whole}, {calls} calls {n_cut}");
+    assert!(
+        n_cut <= n_whole + 2 * calls as u64,
+        "{n_cut} internal steps for {calls} communication steps vs {n_whole} in one call"
+    );
+    // Same trajectory to the time-integration error, estimated from a run with halved step
+    // limits: for a second-order scheme |x - x_exact| ~ (4/3)|x - x_halved|, and the cut run's
+    // steps are no larger than the whole run's, so |cut - whole| <= ~(8/3)|whole - halved| < 3x.
+    let mut cfg = dipole_default().config().clone();
+    cfg.solver.max_displacement_cells *= 0.5;
+    cfg.solver.max_gap_fraction *= 0.5;
+    let mut halved = Simulation::new(Case::new(cfg).unwrap()).unwrap();
+    halved.advance_to(t_end).unwrap();
+    let dist = |a: &acdep::ParticleState, b: &acdep::ParticleState| {
+        ((a.x - b.x).powi(2) + (a.y - b.y).powi(2)).sqrt()
+    };
+    for ((a, b), c) in whole
+        .particles()
+        .iter()
+        .zip(cut.particles())
+        .zip(halved.particles())
+    {
+        let (d, err) = (dist(a, b), dist(a, c));
+        eprintln!("cut vs whole {d:e} m, integration error estimate {err:e} m");
+        assert!(
+            d <= 3.0 * err,
+            "positions differ by {d:e} m, 3x the integration error {err:e} m"
+        );
+    }
+}

@@ -509,6 +509,9 @@ struct History {
     pos_prev: Vec<Vector2<f64>>,
     vel_prev: Vec<Vector3<f64>>,
     dtau_prev: f64,
+    /// The previous step before it was shortened to land on a communication point: the base of
+    /// the at-most-doubling rule, so that landing on `t_end` does not shrink the steps after it.
+    dtau_unlanded_prev: f64,
 }
 
 /// A running simulation: a validated [`Case`] and the evolving state.
@@ -595,6 +598,7 @@ impl Simulation {
                 pos_prev: pos.clone(),
                 vel_prev: vec![Vector3::zeros(); n],
                 dtau_prev: 0.0,
+                dtau_unlanded_prev: 0.0,
             },
             trial_pos: pos.clone(),
             trial_angle: vec![0.0; n],
@@ -767,13 +771,14 @@ impl Simulation {
             if dx2 > 1e-18 && dv2 > 0.0 {
                 dtau = dtau.min(0.5 * (dx2 / dv2).sqrt());
             }
-            dtau = dtau.min(2.0 * self.history.dtau_prev);
+            dtau = dtau.min(2.0 * self.history.dtau_unlanded_prev);
         } else {
             dtau *= 0.5;
         }
         let mut dt = if s > 0.0 { dtau / s } else { f64::INFINITY };
         dt = dt.min(dt_cap);
         let mut lands = false;
+        let mut dt_unlanded = dt;
         if dt >= remaining {
             dt = remaining;
             lands = true;
@@ -804,6 +809,7 @@ impl Simulation {
                     dt * scales.time()
                 };
                 self.commit_step(s * dt);
+                self.history.dtau_unlanded_prev = s * if lands { dt_unlanded } else { dt };
                 self.time = if lands { t_end } else { self.time + dt_si };
                 self.steps += 1;
                 report.dt = dt_si;
@@ -813,6 +819,7 @@ impl Simulation {
                 return Ok(report);
             }
             dt *= 0.5;
+            dt_unlanded = dt;
             lands = false;
         }
         Err(Error::Solver(
@@ -1007,6 +1014,7 @@ impl Simulation {
         w.vec2s(&self.history.pos_prev);
         w.vec3s(&self.history.vel_prev);
         w.f64(self.history.dtau_prev);
+        w.f64(self.history.dtau_unlanded_prev);
         match &self.physics.model {
             Model::Dipole { .. } => w.u32(0),
             Model::Dns(dns) => {
@@ -1044,6 +1052,7 @@ impl Simulation {
         r.vec2s(&mut history.pos_prev)?;
         r.vec3s(&mut history.vel_prev)?;
         history.dtau_prev = r.f64()?;
+        history.dtau_unlanded_prev = r.f64()?;
         let tag = r.u32()?;
         let mut dns_parts = None;
         match (&self.physics.model, tag) {

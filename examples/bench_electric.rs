@@ -2,8 +2,9 @@
 //! warm re-solve after the particles move by 1% of a radius, for 256^2, 512^2 and 1024^2 cells,
 //! in work units: solve time (operator assembly, multigrid set-up and iterations) divided by the
 //! time of one application of the discrete operator, both measured in this run. Each time is the
-//! minimum of several repetitions (wall clock), which filters out most of the interference of
-//! other processes on a shared machine.
+//! minimum over several interleaved repetitions (operator, cold solve, warm re-solve back to
+//! back; wall clock), which filters out most of the interference of other processes on a shared
+//! machine.
 //!
 //! Run with `cargo run --release --example bench_electric`.
 
@@ -30,17 +31,6 @@ fn now(clock: Instant) -> f64 {
     clock.elapsed().as_secs_f64()
 }
 
-fn timed(clock: Instant, mut f: impl FnMut() -> SolveStats) -> (SolveStats, f64) {
-    let mut best = f64::INFINITY;
-    let mut stats = SolveStats::default();
-    for _ in 0..REPEATS {
-        let t0 = now(clock);
-        stats = f();
-        best = best.min(now(clock) - t0);
-    }
-    (stats, best)
-}
-
 fn main() {
     let clock = Instant::now();
     let cases = [
@@ -54,7 +44,12 @@ fn main() {
     ];
     println!("| cells | particles | operator (ms) | cold iterations | cold WU | warm iterations | warm WU |");
     println!("|---|---|---|---|---|---|---|");
-    for n in [256usize, 512, 1024] {
+    // ACDEP_BENCH_SIZES="256,512" restricts the grid sizes (default 256, 512, 1024).
+    let sizes: Vec<usize> = std::env::var("ACDEP_BENCH_SIZES")
+        .ok()
+        .map(|v| v.split(',').filter_map(|t| t.trim().parse().ok()).collect())
+        .unwrap_or_else(|| vec![256, 512, 1024]);
+    for &n in &sizes {
         for (label, ratio) in cases {
             let grid = Grid::centered(n, n, 20.0, 20.0);
             let mut solver = ElectricSolver::new(grid, ElectricBoundary::ElectrodeBox);
@@ -64,31 +59,28 @@ fn main() {
                 .solve(&start, &ratios, 1e-8, 200)
                 .expect("first solve");
             let reps = (8_000_000 / (n * n)).max(4);
-            let mut op = f64::INFINITY;
+            // Interleaved: every repetition times the operator, a cold solve and a warm
+            // re-solve back to back, so a burst of load hits all three alike; the minimum of
+            // each over the repetitions is reported.
+            let (mut op, mut cold_t, mut warm_t) = (f64::INFINITY, f64::INFINITY, f64::INFINITY);
+            let (mut cold, mut warm) = (SolveStats::default(), SolveStats::default());
             for _ in 0..REPEATS {
                 let t0 = now(clock);
                 for _ in 0..reps {
                     solver.apply_operator_once();
                 }
                 op = op.min((now(clock) - t0) / reps as f64);
-            }
-            let (cold, cold_t) = timed(clock, || {
                 solver.reset();
-                solver
+                let t0 = now(clock);
+                cold = solver
                     .solve(&start, &ratios, 1e-8, 200)
-                    .expect("cold solve")
-            });
-            let mut warm_t = f64::INFINITY;
-            let mut warm = SolveStats::default();
-            for _ in 0..REPEATS {
-                solver
-                    .solve(&start, &ratios, 1e-8, 200)
-                    .expect("reset to start");
-                let t0 = Instant::now();
+                    .expect("cold solve");
+                cold_t = cold_t.min(now(clock) - t0);
+                let t0 = now(clock);
                 warm = solver
                     .solve(&moved, &ratios, 1e-8, 200)
                     .expect("warm solve");
-                warm_t = warm_t.min(t0.elapsed().as_secs_f64());
+                warm_t = warm_t.min(now(clock) - t0);
             }
             println!(
                 "| {n}^2 | {label} | {:.3} | {} | {:.0} | {} | {:.0} |",

@@ -9,7 +9,7 @@
 //! `a`, potentials in `E_ref a`, permittivities in `eps_f = eps0 eps_r,f`, forces per unit length
 //! in `eps_f E_ref^2 a`, torques per unit length in `eps_f E_ref^2 a^2`, velocities in
 //! `eps_f E_ref^2 a / mu`, times in `mu / (eps_f E_ref^2)`. `E_ref` is the case file's field
-//! amplitude (1 V/m when that is zero), fixed for the life of a simulation even when the amplitude
+//! amplitude, but at least 1 V/m (a vanishing amplitude would make the time scale infinite), fixed for the life of a simulation even when the amplitude
 //! changes later; the electric solution is linear in the amplitude, so forces are scaled by
 //! `(E0/E_ref)^2` rather than recomputed.
 
@@ -497,11 +497,8 @@ impl Case {
         let scales = Scales {
             length: a_min,
             permittivity: VACUUM_PERMITTIVITY * f.relative_permittivity,
-            field: if config.field.amplitude > 0.0 {
-                config.field.amplitude
-            } else {
-                1.0
-            },
+            // At least 1 V/m: a zero or subnormal amplitude would make the time scale infinite.
+            field: config.field.amplitude.max(1.0),
             viscosity: f.viscosity,
         };
         Ok(Case {
@@ -720,6 +717,16 @@ mod tests {
         let s = case.scales();
         assert!((s.time() * s.velocity() - s.length).abs() < 1e-12 * s.length);
         assert!((s.permittivity - 78.0 * VACUUM_PERMITTIVITY).abs() < 1e-24);
+    }
+
+    #[test]
+    fn tiny_amplitudes_keep_finite_scales() {
+        for amplitude in [0.0, f64::MIN_POSITIVE, 1e-3] {
+            let case = with(|c| c.field.amplitude = amplitude).unwrap();
+            let s = case.scales();
+            assert_eq!(s.field, 1.0);
+            assert!(s.time().is_finite() && s.velocity() > 0.0, "{amplitude}: {s:?}");
+        }
     }
 
     #[test]

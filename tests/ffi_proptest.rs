@@ -10,8 +10,6 @@
 //! `PROPTEST_CASES` sets the number of sequences (default 256, each of 1 to 48 calls); the test
 //! prints how many cases and calls ran and the statuses seen (`cargo test -- --nocapture`).
 //! The seed is fixed (the same sequences every run); `ACDEP_PROPTEST_RANDOM=1` draws new ones.
-//! `ACDEP_PROPTEST_STRICT=1` also generates the extreme magnitudes of the known kernel gap
-//! described at [`number`].
 
 use acdep::ffi::*;
 use proptest::prelude::*;
@@ -23,16 +21,10 @@ use std::ptr::{null, null_mut};
 const DIPOLE_TOML: &str = include_str!("abi/dipole_pair.toml");
 const DIPOLE_PATH: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/abi/dipole_pair.toml");
 
-/// A number that is often pathological.
-///
-/// KNOWN KERNEL GAP (reported with issue 5): the kernel's validation accepts any finite field
-/// amplitude and any positive frequency, and an amplitude near `f64::MAX` (forces ~ E0^2 overflow
-/// to infinity) or a frequency near `f64::MIN_POSITIVE` (`sigma/omega` overflows, K is NaN) gives
-/// non-finite read-outs. Until `config::validate_field` bounds them, finite magnitudes outside
-/// `[1e-100, 1e100]` are pulled to those bounds unless `ACDEP_PROPTEST_STRICT=1`, which keeps them
-/// (and then finds the gap in a few cases).
+/// A number that is often pathological: NaN, infinities, signed zeros, the extremes of `f64`
+/// (amplitude `f64::MAX` would overflow `E0^2`, frequency `f64::MIN_POSITIVE` would overflow
+/// `sigma/omega`: the kernel's validation must reject both with a status), and ordinary values.
 fn number() -> impl Strategy<Value = f64> {
-    let strict = std::env::var_os("ACDEP_PROPTEST_STRICT").is_some();
     prop_oneof![
         Just(f64::NAN),
         Just(f64::INFINITY),
@@ -48,13 +40,6 @@ fn number() -> impl Strategy<Value = f64> {
         -1e9..1e9f64,
         any::<f64>(),
     ]
-    .prop_map(move |x| {
-        if strict || !x.is_finite() || x == 0.0 {
-            x
-        } else {
-            x.signum() * x.abs().clamp(1e-100, 1e100)
-        }
-    })
 }
 
 /// A size or count that is often absurd.

@@ -725,7 +725,10 @@ mod tests {
             let case = with(|c| c.field.amplitude = amplitude).unwrap();
             let s = case.scales();
             assert_eq!(s.field, 1.0);
-            assert!(s.time().is_finite() && s.velocity() > 0.0, "{amplitude}: {s:?}");
+            assert!(
+                s.time().is_finite() && s.velocity() > 0.0,
+                "{amplitude}: {s:?}"
+            );
         }
     }
 

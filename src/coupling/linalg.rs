@@ -1,53 +1,63 @@
-//! In-place Cholesky factorisation and solve of a small symmetric positive definite matrix (the
-//! grand resistance matrix, 3N x 3N), without allocation: the time step must not allocate, and
-//! nalgebra's `Cholesky` takes its matrix by value.
+//! Allocation-free Cholesky factorisation of the small symmetric positive definite systems of a
+//! step (the 3N x 3N grand resistance matrix, plus `dtau` times the contact stiffness), on
+//! nalgebra's `Cholesky`. nalgebra takes the matrix by value and hands it back with `unpack_dirty`,
+//! so one buffer travels between the two forever and a factorisation allocates nothing.
 
 use crate::error::{Error, Result};
-use nalgebra::DMatrix;
+use nalgebra::{Cholesky, DMatrix, DVectorViewMut, Dyn};
 
-/// Overwrites the lower triangle of `m` (n x n, symmetric positive definite) with its Cholesky
-/// factor `L` (`m = L L^T`); the strict upper triangle is left untouched.
-pub fn cholesky_in_place(m: &mut DMatrix<f64>) -> Result<()> {
-    let n = m.nrows();
-    for j in 0..n {
-        let mut d = m[(j, j)];
-        for k in 0..j {
-            d -= m[(j, k)] * m[(j, k)];
-        }
-        if !(d > 0.0 && d.is_finite()) {
-            return Err(Error::Solver(format!(
-                "the resistance matrix is not positive definite (pivot {j} is {d:e})"
-            )));
-        }
-        let d = d.sqrt();
-        m[(j, j)] = d;
-        for i in (j + 1)..n {
-            let mut s = m[(i, j)];
-            for k in 0..j {
-                s -= m[(i, k)] * m[(j, k)];
-            }
-            m[(i, j)] = s / d;
-        }
-    }
-    Ok(())
+/// The Cholesky factor of an n x n SPD matrix, refactorised in place.
+#[derive(Debug, Clone)]
+pub struct SpdFactor {
+    n: usize,
+    /// The buffer while no factor is held.
+    buffer: Option<DMatrix<f64>>,
+    /// The factor of the last successful [`SpdFactor::factor_with`].
+    cholesky: Option<Cholesky<f64, Dyn>>,
 }
 
-/// Solves `L L^T x = b` in place (`b` becomes `x`) with the factor from [`cholesky_in_place`].
-pub fn cholesky_solve(l: &DMatrix<f64>, b: &mut [f64]) {
-    let n = l.nrows();
-    for i in 0..n {
-        let mut s = b[i];
-        for k in 0..i {
-            s -= l[(i, k)] * b[k];
+impl SpdFactor {
+    /// A workspace for n x n systems.
+    pub fn new(n: usize) -> Self {
+        SpdFactor {
+            n,
+            buffer: Some(DMatrix::zeros(n, n)),
+            cholesky: None,
         }
-        b[i] = s / l[(i, i)];
     }
-    for i in (0..n).rev() {
-        let mut s = b[i];
-        for k in (i + 1)..n {
-            s -= l[(k, i)] * b[k];
+
+    /// Factorises the matrix that `fill` writes into the buffer (all entries must be written;
+    /// nalgebra reads the lower triangle). A matrix that is not positive definite is an error and
+    /// leaves no factor.
+    pub fn factor_with(&mut self, fill: impl FnOnce(&mut DMatrix<f64>)) -> Result<()> {
+        let mut m = match (self.buffer.take(), self.cholesky.take()) {
+            (Some(b), _) => b,
+            (None, Some(c)) => c.unpack_dirty(),
+            // Only after a failed factorisation, which ends the step anyway.
+            (None, None) => DMatrix::zeros(self.n, self.n),
+        };
+        fill(&mut m);
+        if m.iter().any(|v| !v.is_finite()) {
+            self.buffer = Some(m);
+            return Err(Error::Solver(
+                "the mobility matrix has non-finite entries".into(),
+            ));
         }
-        b[i] = s / l[(i, i)];
+        self.cholesky = Some(Cholesky::new(m).ok_or_else(|| {
+            Error::Solver("the resistance matrix is not positive definite".into())
+        })?);
+        Ok(())
+    }
+
+    /// Solves `A x = b` in place (`b` becomes `x`) with the last factor.
+    pub fn solve_in_place(&self, b: &mut [f64]) -> Result<()> {
+        let chol = self
+            .cholesky
+            .as_ref()
+            .ok_or_else(|| Error::Solver("no valid factor of the mobility matrix".into()))?;
+        let n = b.len();
+        chol.solve_mut(&mut DVectorViewMut::from_slice(b, n));
+        Ok(())
     }
 }
 
@@ -56,19 +66,23 @@ mod tests {
     use super::*;
 
     #[test]
-    fn solves_an_spd_system() {
+    fn solves_an_spd_system_repeatedly_and_rejects_an_indefinite_one() {
         let a = DMatrix::from_row_slice(3, 3, &[4.0, 1.0, 0.5, 1.0, 3.0, 0.2, 0.5, 0.2, 2.0]);
         let x = [1.0, -2.0, 0.5];
-        let mut b: Vec<f64> = (0..3)
-            .map(|i| (0..3).map(|j| a[(i, j)] * x[j]).sum())
-            .collect();
-        let mut l = a.clone();
-        cholesky_in_place(&mut l).unwrap();
-        cholesky_solve(&l, &mut b);
-        for i in 0..3 {
-            assert!((b[i] - x[i]).abs() < 1e-14);
+        let mut f = SpdFactor::new(3);
+        for scale in [1.0, 2.0] {
+            f.factor_with(|m| m.copy_from(&(&a * scale))).unwrap();
+            let mut b: Vec<f64> = (0..3)
+                .map(|i| (0..3).map(|j| scale * a[(i, j)] * x[j]).sum())
+                .collect();
+            f.solve_in_place(&mut b).unwrap();
+            for i in 0..3 {
+                assert!((b[i] - x[i]).abs() < 1e-14);
+            }
         }
-        let mut bad = DMatrix::from_row_slice(2, 2, &[1.0, 2.0, 2.0, 1.0]);
-        assert!(cholesky_in_place(&mut bad).is_err());
+        let bad = DMatrix::from_row_slice(3, 3, &[1.0, 2.0, 0.0, 2.0, 1.0, 0.0, 0.0, 0.0, 1.0]);
+        assert!(f.factor_with(|m| m.copy_from(&bad)).is_err());
+        assert!(f.solve_in_place(&mut [0.0; 3]).is_err());
+        f.factor_with(|m| m.copy_from(&a)).unwrap();
     }
 }

@@ -233,8 +233,8 @@ struct Physics {
     rhs: Vec<f64>,
     /// Workspace: a 3N vector.
     work: Vec<f64>,
-    /// Workspace: a 3N x 3N matrix and its Cholesky factor.
-    factor: DMatrix<f64>,
+    /// Workspace: the Cholesky factor of a 3N x 3N system.
+    factor: linalg::SpdFactor,
 }
 
 impl Physics {
@@ -297,7 +297,7 @@ impl Physics {
             gaps: vec![0.0; n],
             rhs: vec![0.0; 3 * n],
             work: vec![0.0; 3 * n],
-            factor: DMatrix::zeros(3 * n, 3 * n),
+            factor: linalg::SpdFactor::new(3 * n),
         })
     }
 
@@ -462,14 +462,13 @@ impl Physics {
                 out.resistance.copy_from(&dns.resistance);
             }
         }
-        self.factor.copy_from(&out.resistance);
-        linalg::cholesky_in_place(&mut self.factor)?;
+        self.factor.factor_with(|m| m.copy_from(&out.resistance))?;
         for i in 0..n {
             for k in 0..3 {
                 self.rhs[3 * i + k] = out.dep[i][k];
             }
         }
-        linalg::cholesky_solve(&self.factor, &mut self.rhs);
+        self.factor.solve_in_place(&mut self.rhs)?;
         for i in 0..n {
             out.vel_dep[i] =
                 Vector3::new(self.rhs[3 * i], self.rhs[3 * i + 1], self.rhs[3 * i + 2]);
@@ -477,7 +476,7 @@ impl Physics {
                 self.rhs[3 * i + k] = out.dep[i][k] + out.contact[i][k];
             }
         }
-        linalg::cholesky_solve(&self.factor, &mut self.rhs);
+        self.factor.solve_in_place(&mut self.rhs)?;
         for i in 0..n {
             out.vel[i] = Vector3::new(self.rhs[3 * i], self.rhs[3 * i + 1], self.rhs[3 * i + 2]);
         }
@@ -874,13 +873,14 @@ impl Simulation {
             }
             ph.rhs[row] = dtau * (acc + self.loads.contact[row / 3][row % 3]);
         }
-        for col in 0..m {
-            for row in 0..m {
-                ph.factor[(row, col)] = r[(row, col)] + dtau * kc[(row, col)];
+        ph.factor.factor_with(|a| {
+            for col in 0..m {
+                for row in 0..m {
+                    a[(row, col)] = r[(row, col)] + dtau * kc[(row, col)];
+                }
             }
-        }
-        linalg::cholesky_in_place(&mut ph.factor)?;
-        linalg::cholesky_solve(&ph.factor, &mut ph.rhs);
+        })?;
+        ph.factor.solve_in_place(&mut ph.rhs)?;
         for i in 0..n {
             let dx = Vector3::new(ph.rhs[3 * i], ph.rhs[3 * i + 1], ph.rhs[3 * i + 2]);
             self.trial_pos[i] = self.pos[i] + dx.xy();

@@ -1,6 +1,7 @@
 """Issue 6, item 3 (first half): results do not depend on the communication step. With internal
 steps capped at dt = solver.max_step = 1e-4 s, communication steps of 1, 10 and 100 dt reach the
-same state; the FMU's time follows the importer's communication points without drift."""
+same state to within the internal (time-integration) tolerance, estimated by a run with all step
+limits halved; the FMU's time follows the importer's communication points without drift."""
 
 import numpy as np
 import pytest
@@ -11,9 +12,15 @@ DT = 1e-4
 T_END = 0.05
 
 
-def run(version, k):
+def run(version, k, refine=1.0):
     u = Instance(fmu_path("dipole", version))
-    u.initialize(**{"solver.max_step": DT})
+    u.initialize(
+        **{
+            "solver.max_step": DT / refine,
+            "solver.max_displacement_cells": 0.1 / refine,
+            "solver.max_gap_fraction": 0.2 / refine,
+        }
+    )
     h = k * DT
     n = round(T_END / h)
     for i in range(n):
@@ -30,21 +37,27 @@ def test_one_ten_and_hundred_internal_steps_per_communication_step_agree(version
     x0 = np.array([-5.303300858899107e-6, 5.303300858899107e-6])
     travelled = np.max(np.abs(base[:2] - x0))
     assert travelled > 5e-7  # the particles did move
+    # The internal tolerance: the time-integration error of the base run, estimated from a run
+    # with every step limit halved. AB2 is second order, so the base run's own error is about
+    # 4/3 of |base - fine|; two runs whose internal steps are cut at different communication
+    # points each carry an error of that size, so they differ by at most ~8/3 of it: 3x below.
+    fine, _, _, _ = run(version, 1, refine=2.0)
+    n_particles = 2
+    positions = slice(0, 2 * n_particles)
+    scale = np.maximum(np.abs(base), 1e-300)
+    tiny = np.abs(base) < 1e-9 * np.max(np.abs(base))
+    position_tolerance = np.max(np.abs(fine[positions] - base[positions]))
+    relative_tolerance = np.max(np.where(tiny, 0.0, np.abs(fine - base) / scale))
+    assert 0.0 < position_tolerance < 1e-3 * travelled  # a meaningful, small integration error
     for k in (10, 100):
         out, steps, time, n = run(version, k)
         assert time == pytest.approx(T_END, abs=1e-15)
         assert steps >= k * n // 10  # several internal steps per communication step
-        # Cutting the internal steps at the communication points changes a second-order scheme's
-        # result by O(dt^2) relative; observed ~5e-14 m against ~1.3e-6 m travelled (4e-8).
-        # Positions (first 4N/2 values: x then y of every particle) agree to 1e-6 of the travel.
-        n_particles = 2
-        positions = slice(0, 2 * n_particles)
-        assert np.max(np.abs(out[positions] - base[positions])) < 1e-6 * travelled
-        # Every output (forces, velocities, K, angle) agrees to a relative 1e-6.
-        scale = np.maximum(np.abs(base), 1e-30)
-        close = np.abs(out - base) <= 1e-6 * scale + 1e-300
-        tiny = np.abs(base) < 1e-9 * np.max(np.abs(base))
-        assert np.all(close | tiny)
+        # Positions (the first 2N values: x then y of every particle).
+        assert np.max(np.abs(out[positions] - base[positions])) <= 3.0 * position_tolerance
+        # Every output (forces, velocities, K, angle), relative to its own size.
+        deviation = np.max(np.where(tiny, 0.0, np.abs(out - base) / scale))
+        assert deviation <= 3.0 * relative_tolerance + 1e-12
 
 
 @pytest.mark.parametrize("version", [2, 3])

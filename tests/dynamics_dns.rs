@@ -4,6 +4,8 @@
 //! full scenario matrix. Materials as in `dynamics_scenarios.rs` ("+": 1e-2 S/m, "-": 2e-4 S/m,
 //! relative permittivity 2.55, in water at 100 kHz).
 
+mod common;
+
 use acdep::config::Fidelity;
 use acdep::electric::{DepLoad, ElectricBoundary, ElectricSolver};
 use acdep::flow::StokesSolver;
@@ -220,20 +222,7 @@ fn dns_zero_amplitude_means_no_motion_and_mirror_symmetry_holds() {
 /// Time for the pair angle of the default case to go from 45 degrees to within 5 degrees of its
 /// final 90 (linear interpolation between steps).
 fn time_to_alignment(cfg: CaseConfig) -> f64 {
-    time_to_alignment_of(Simulation::new(Case::new(cfg).unwrap()).unwrap())
-}
-
-fn time_to_alignment_of(mut sim: Simulation) -> f64 {
-    let mut prev = (0.0, sim.pair_angle_degrees().unwrap());
-    loop {
-        sim.step().unwrap();
-        let a = sim.pair_angle_degrees().unwrap();
-        if a >= 85.0 {
-            return prev.0 + (85.0 - prev.1) / (a - prev.1) * (sim.time() - prev.0);
-        }
-        prev = (sim.time(), a);
-        assert!(sim.time() < 0.5);
-    }
+    common::time_to_alignment_of(Simulation::new(Case::new(cfg).unwrap()).unwrap())
 }
 
 /// Item 2: the time to alignment of the default case changes by less than 3 % from 16 to 32
@@ -264,7 +253,7 @@ fn time_to_alignment_converges_in_grid_and_step() {
         let mut sim = Simulation::new(Case::new(base(cpr)).unwrap()).unwrap();
         let (a, r) = acdep::coupling::RESISTANCE_REUSE;
         sim.set_resistance_reuse(0.5 * a, 0.5 * r).unwrap();
-        time_to_alignment_of(sim)
+        common::time_to_alignment_of(sim)
     };
     eprintln!(
         "cpr {cpr}: halved resistance reuse tolerance {th_reuse} s, change {:.3} %",

@@ -6,6 +6,8 @@
 //! 1e-2 S/m (sigma_p >> sigma_f, Re K = +0.815 at 100 kHz), "-" is 2.55 and 2e-4 S/m
 //! (sigma_p << sigma_f, Re K = -0.700 at 100 kHz).
 
+mod common;
+
 use acdep::config::Fidelity;
 use acdep::{Case, CaseConfig, Simulation};
 
@@ -264,18 +266,7 @@ fn frequency_switching_turns_the_dissimilar_pair_and_back() {
 
 /// Time for the pair angle to get within 5 degrees of its final value (90) from 45 degrees.
 fn time_to_alignment(cfg: CaseConfig) -> f64 {
-    let mut sim = Simulation::new(Case::new(cfg).unwrap()).unwrap();
-    let mut prev = (0.0, sim.pair_angle_degrees().unwrap());
-    loop {
-        sim.step().unwrap();
-        let a = sim.pair_angle_degrees().unwrap();
-        if a >= 85.0 {
-            // Linear interpolation between the two steps around the crossing.
-            return prev.0 + (85.0 - prev.1) / (a - prev.1) * (sim.time() - prev.0);
-        }
-        prev = (sim.time(), a);
-        assert!(sim.time() < 1.0);
-    }
+    common::time_to_alignment_of(Simulation::new(Case::new(cfg).unwrap()).unwrap())
 }
 
 #[test]

@@ -4,7 +4,7 @@
 //! set by the walls of the box, and depends on where the particle is. The `"dipole"` model
 //! therefore uses the box's single-particle resistance `R1(x, y)` (3 x 3, order `ux, uy, omega`,
 //! nondimensional in `mu`, `mu a`, `mu a^2`), computed once per distinct radius on a coarse set of
-//! centre positions and interpolated bilinearly in between.
+//! centre positions and interpolated in between.
 //!
 //! The box is mirror-symmetric in x and in y, so only the quadrant `x, y >= 0` is tabulated. With
 //! the reflection `P = diag(-1, 1, -1)` (x -> -x flips `ux` and `omega`) and `R(-x, y) = P R P`,
@@ -19,10 +19,18 @@
 //! solve, deterministic) the first time an interpolation needs it, so that a run only pays for the
 //! positions its particles visit.
 //!
-//! Nodes: along each axis the centre's distance to the wall, `g = half_width - r - |x|`, is sampled
-//! at `g = g_min 2^k` up to one radius (geometric towards the wall, where the resistance grows
-//! fast), then every radius until the box centre, which is always a node. Positions closer to the wall than `g_min` use the node at
-//! `g_min` (the contact force keeps particles about a grid cell off the wall).
+//! Nodes: along each axis the centre coordinate is sampled every two radii from the box centre
+//! while the wall gap `g = half_width - r - |x|` stays above three radii, then at `g = 2, 1, 1/2,
+//! ...` radii down to `g_min` (geometric towards the wall, where the resistance grows fast).
+//! Positions closer to the wall than `g_min` use the node at `g_min` (the contact force keeps
+//! particles about a grid cell off the wall).
+//!
+//! Interpolation (eqs. D1, D2): along each axis the weights are linear in `ln g`, and the matrix
+//! is interpolated in the factored form `R = D C D`, `D = diag(sqrt(R_kk))`: `ln R_kk` and the
+//! correlations `C_ab = R_ab / sqrt(R_aa R_bb)` bilinearly. A power law of the wall gap (the
+//! near-wall growth of the drag) is then reproduced exactly, and the result is symmetric positive
+//! definite. Against direct solves at 4 cells per radius this cut the interpolation error near the
+//! walls from 11–14 % (bilinear in x, y) to about 2 %, the position jitter of the solves themselves.
 
 use crate::error::{Error, Result};
 use crate::flow::StokesSolver;
@@ -31,8 +39,11 @@ use crate::grid::Grid;
 use crate::stats::SolveStats;
 use nalgebra::{DMatrix, Matrix3, Vector2};
 
-/// Relative residual of the tabulation solves.
-const TABLE_TOLERANCE: f64 = 1e-6;
+/// Relative residual of the tabulation solves. The node values then carry an algebraic error of
+/// at most 7e-4 of the largest entry (measured against 1e-11 solves at the box centre, at (1, 1),
+/// (2, 0) and (8.5, 3) radii), well below the 4-cells-per-radius discretisation error of the
+/// table (about 1.6 %, `docs/dynamics.md`); 1e-6 costs 50 % more iterations for no visible gain.
+const TABLE_TOLERANCE: f64 = 1e-4;
 
 /// Single-particle resistance tables, one per distinct radius.
 #[derive(Debug)]
@@ -51,6 +62,13 @@ struct QuadrantTable {
     xs: Vec<f64>,
     /// Node centre coordinates along y (ascending, from 0).
     ys: Vec<f64>,
+    /// `ln` of the wall gap `half_width - r - x` at each x node / `half_height - r - y` at each
+    /// y node: the interpolation variable (eq. D1).
+    log_gx: Vec<f64>,
+    log_gy: Vec<f64>,
+    /// Half-width and half-height of the box minus the radius: the gap is `edge - |x|`.
+    edge_x: f64,
+    edge_y: f64,
     /// Resistance at `(xs[i], ys[j])`, index `j * xs.len() + i`; `None` until first needed.
     values: Vec<Option<Matrix3<f64>>>,
 }
@@ -71,24 +89,45 @@ pub fn tabulation_grid(grid: Grid) -> Grid {
     g
 }
 
-/// Node coordinates from the box centre (0) to `half - radius - g_min`, geometric in the wall gap.
+/// Spacing of the interior nodes, in radii: the resistance is even about the box centre and
+/// varies slowly away from the walls (`R_xx` changes by 1.4 % from the centre of the 20 a box to
+/// 2 a off it), so a node every two radii interpolates it to 0.6 % at (1, 1) a and 1.5 % at
+/// (3, 5) a (against direct solves, `table_matches_direct_solves`), within the table's
+/// 4-cells-per-radius discretisation error (1.6–2.7 %).
+const INTERIOR_SPACING: f64 = 2.0;
+/// Wall gap (in radii) below which the nodes are geometric in the gap.
+const NEAR_WALL_GAP: f64 = 2.0;
+
+/// Node coordinates from the box centre (0) to `half - radius - g_min`: every
+/// `INTERIOR_SPACING` radii from the centre while the wall gap stays above
+/// `NEAR_WALL_GAP + INTERIOR_SPACING / 2` radii, then at the wall gaps `NEAR_WALL_GAP` radii,
+/// halving down to `g_min` (geometric towards the wall, where the resistance grows fast).
 pub fn quadrant_nodes(half: f64, radius: f64, g_min: f64) -> Vec<f64> {
-    let x_max = half - radius - g_min;
-    let mut xs = vec![];
-    if x_max <= 0.0 {
+    let edge = half - radius;
+    if edge - g_min <= 0.0 {
         return vec![0.0];
     }
-    // Geometric in the wall gap up to one radius, then every radius to the centre.
-    let mut g = g_min;
-    while half - radius - g > 0.0 {
-        xs.push(half - radius - g);
-        g = if g < 1.0 { (2.0 * g).min(1.0) } else { g + 1.0 };
+    let (spacing, near) = (INTERIOR_SPACING * radius, NEAR_WALL_GAP * radius);
+    let mut xs = vec![0.0];
+    let mut x = spacing;
+    while edge - x >= near + 0.5 * spacing {
+        xs.push(x);
+        x += spacing;
     }
-    xs.push(0.0);
-    xs.reverse();
-    // Drop a node that would sit closer to the centre node than a quarter of the next interval.
-    if xs.len() > 2 && xs[1] < 0.25 * (xs[2] - xs[1]) {
-        xs.remove(1);
+    // Near-wall gaps, largest first: `near`, halving while at least `2 g_min`, then `g_min`.
+    let mut gaps = vec![];
+    let mut gap = near;
+    while gap >= 2.0 * g_min {
+        gaps.push(gap);
+        gap *= 0.5;
+    }
+    gaps.push(g_min);
+    for g in gaps {
+        let x = edge - g;
+        // Skip a node that would sit within a quarter of its gap of the previous one.
+        if x > xs.last().expect("the centre node") + 0.25 * g {
+            xs.push(x);
+        }
     }
     xs
 }
@@ -112,8 +151,22 @@ impl DragTable {
             }
             let xs = quadrant_nodes(half_width, r, g_min);
             let ys = quadrant_nodes(half_height, r, g_min);
+            let (edge_x, edge_y) = (half_width - r, half_height - r);
+            let log_gx = xs.iter().map(|x| (edge_x - x).ln()).collect();
+            let log_gy = ys.iter().map(|y| (edge_y - y).ln()).collect();
             let values = vec![None; xs.len() * ys.len()];
-            tables.push((r, QuadrantTable { xs, ys, values }));
+            tables.push((
+                r,
+                QuadrantTable {
+                    xs,
+                    ys,
+                    log_gx,
+                    log_gy,
+                    edge_x,
+                    edge_y,
+                    values,
+                },
+            ));
         }
         DragTable {
             tables,
@@ -164,8 +217,9 @@ impl DragTable {
             .iter()
             .position(|(r, _)| *r == radius)
             .ok_or_else(|| Error::State(format!("no drag table for radius {radius}")))?;
-        let (i, fx) = locate(&self.tables[ti].1.xs, x.abs());
-        let (j, fy) = locate(&self.tables[ti].1.ys, y.abs());
+        let table = &self.tables[ti].1;
+        let (i, fx) = locate_log_gap(&table.xs, &table.log_gx, table.edge_x, x.abs());
+        let (j, fy) = locate_log_gap(&table.ys, &table.log_gy, table.edge_y, y.abs());
         let nx = self.tables[ti].1.xs.len();
         let i1 = (i + 1).min(nx - 1);
         let j1 = (j + 1).min(self.tables[ti].1.ys.len() - 1);
@@ -193,10 +247,15 @@ impl DragTable {
         }
         let t = &self.tables[ti].1;
         let at = |ii: usize, jj: usize| t.values[jj * nx + ii].expect("node computed above");
-        let m = at(i, j) * ((1.0 - fx) * (1.0 - fy))
-            + at(i1, j) * (fx * (1.0 - fy))
-            + at(i, j1) * ((1.0 - fx) * fy)
-            + at(i1, j1) * (fx * fy);
+        let m = interpolate(
+            [at(i, j), at(i1, j), at(i, j1), at(i1, j1)],
+            [
+                (1.0 - fx) * (1.0 - fy),
+                fx * (1.0 - fy),
+                (1.0 - fx) * fy,
+                fx * fy,
+            ],
+        );
         let (sx, sy) = (sign(x), sign(y));
         let mut r = m;
         r[(0, 1)] = sx * sy * m[(0, 1)];
@@ -226,8 +285,9 @@ fn sign(v: f64) -> f64 {
     }
 }
 
-/// Interval `i` with `xs[i] <= v <= xs[i+1]` and the fraction in it; clamped at both ends.
-fn locate(xs: &[f64], v: f64) -> (usize, f64) {
+/// Interval `i` with `xs[i] <= v <= xs[i+1]` and the fraction of the way from node `i` to node
+/// `i + 1` measured in `ln(gap)`, `gap = edge - v` (eq. D1); clamped at both ends.
+fn locate_log_gap(xs: &[f64], log_gaps: &[f64], edge: f64, v: f64) -> (usize, f64) {
     if xs.len() == 1 || v <= xs[0] {
         return (0, 0.0);
     }
@@ -236,7 +296,35 @@ fn locate(xs: &[f64], v: f64) -> (usize, f64) {
         return (last, 0.0);
     }
     let i = xs.partition_point(|&x| x <= v) - 1;
-    (i, (v - xs[i]) / (xs[i + 1] - xs[i]))
+    let log_gap = (edge - v).ln();
+    (i, (log_gaps[i] - log_gap) / (log_gaps[i] - log_gaps[i + 1]))
+}
+
+/// Interpolates resistance matrices with weights `w` (summing to 1) in the factored form
+/// `R = D C D`, `D = diag(sqrt(R_kk))` (eq. D2): the logarithms of the diagonal entries and the
+/// correlation coefficients `C_ab = R_ab / sqrt(R_aa R_bb)` are interpolated linearly. A power law
+/// of the gap in a diagonal entry is then reproduced exactly, and the result is symmetric positive
+/// definite whenever the nodes are: `C` is a convex combination of correlation matrices.
+fn interpolate(nodes: [Matrix3<f64>; 4], w: [f64; 4]) -> Matrix3<f64> {
+    let mut log_diag = [0.0; 3];
+    let mut corr = Matrix3::<f64>::zeros();
+    for (m, &wk) in nodes.iter().zip(&w) {
+        let d = [m[(0, 0)].sqrt(), m[(1, 1)].sqrt(), m[(2, 2)].sqrt()];
+        for a in 0..3 {
+            log_diag[a] += wk * m[(a, a)].ln();
+            for b in 0..3 {
+                corr[(a, b)] += wk * m[(a, b)] / (d[a] * d[b]);
+            }
+        }
+    }
+    let d: [f64; 3] = log_diag.map(|l: f64| (0.5 * l).exp());
+    Matrix3::from_fn(|a, b| {
+        if a == b {
+            d[a] * d[a]
+        } else {
+            corr[(a, b)] * d[a] * d[b]
+        }
+    })
 }
 
 #[cfg(test)]
@@ -244,32 +332,102 @@ mod tests {
     use super::*;
 
     #[test]
-    fn nodes_are_geometric_towards_the_wall() {
+    fn nodes_are_uniform_inside_and_geometric_towards_the_wall() {
         let xs = quadrant_nodes(10.0, 1.0, 0.125);
+        assert_eq!(xs, vec![0.0, 2.0, 4.0, 6.0, 7.0, 8.0, 8.5, 8.75, 8.875]);
+        // A g_min that is not a power-of-two fraction ends exactly at it.
+        let xs = quadrant_nodes(10.0, 1.0, 0.1);
+        assert_eq!(xs.last().copied(), Some(8.9));
+        assert!(xs.windows(2).all(|w| w[1] > w[0]));
+        // A box too small for interior nodes still has the centre and the near-wall nodes.
+        let xs = quadrant_nodes(2.5, 1.0, 0.125);
         assert_eq!(xs[0], 0.0);
-        assert!((xs.last().unwrap() - 8.875).abs() < 1e-12);
-        for w in xs.windows(2) {
-            assert!(w[1] > w[0]);
-        }
-        // Gaps to the wall halve from node to node near the wall, then grow by one radius.
-        let n = xs.len();
-        let g = |x: f64| 9.0 - x;
-        assert!((g(xs[n - 2]) / g(xs[n - 1]) - 2.0).abs() < 1e-12);
-        assert!((g(xs[1]) - g(xs[2]) - 1.0).abs() < 1e-12);
+        assert_eq!(xs.last().copied(), Some(1.375));
+        assert!(xs.windows(2).all(|w| w[1] > w[0]));
+        // A particle that fills the box: only the centre.
+        assert_eq!(quadrant_nodes(1.05, 1.0, 0.125), vec![0.0]);
     }
 
-    /// A bilinear function is reproduced exactly, and the mirror signs follow the box symmetry.
+    /// Against direct solves inside the box and near the walls, where the resistance grows
+    /// fastest: the interpolation (eqs. D1, D2) stays within the 4-cells-per-radius position
+    /// jitter of the direct solves themselves (2.7 % between grid-aligned nodes and a generic
+    /// position in the middle of the box). Measured: 0.6 % at (1, 1), 1.5 % at (3, 5), 2.4 % at
+    /// (7.5, 3.5), 2.2 % at (8.2, 0.5); bilinear interpolation in x and y was 11 % and 14 % off at
+    /// the last two.
     #[test]
-    fn interpolation_is_exact_for_bilinear_data_and_mirrors() {
-        let f =
-            |x: f64, y: f64| Matrix3::new(5.0 + x, x * y, y, x * y, 6.0 + y, x, y, x, 20.0 + x * y);
+    fn table_matches_direct_solves() {
+        let grid = Grid::centered(320, 320, 20.0, 20.0);
+        let mut table = DragTable::new(&[1.0], grid, 0.125).unwrap();
+        let mut direct = StokesSolver::new(tabulation_grid(grid), 1);
+        let mut r = DMatrix::zeros(3, 3);
+        for (x, y) in [(1.0, 1.0), (3.0, 5.0), (7.5, 3.5), (8.2, 0.5)] {
+            let (m, _) = table.resistance(1.0, x, y).unwrap();
+            direct
+                .resistance(&[Circle::new(Vector2::new(x, y), 1.0)], 1e-9, 1000, &mut r)
+                .unwrap();
+            for k in 0..3 {
+                let err = (m[(k, k)] / r[(k, k)] - 1.0).abs();
+                eprintln!(
+                    "({x}, {y}) R_{k}{k}: table {:.5} direct {:.5} error {err:.2e}",
+                    m[(k, k)],
+                    r[(k, k)]
+                );
+                assert!(
+                    err < 0.03,
+                    "({x}, {y}) entry {k}: {} vs {}",
+                    m[(k, k)],
+                    r[(k, k)]
+                );
+            }
+        }
+    }
+
+    /// The factored form of eq. D2 is reproduced exactly (power laws of the two wall gaps on the
+    /// diagonal, correlations bilinear in their logarithms), and the mirror signs follow the box
+    /// symmetry.
+    #[test]
+    fn interpolation_is_exact_for_power_laws_of_the_gaps_and_mirrors() {
+        // Box 20 x 16, radius 1: the gaps are 9 - x and 7 - y.
+        let f = |x: f64, y: f64| {
+            let (lx, ly) = ((9.0 - x).ln(), (7.0 - y).ln());
+            let d = [
+                5.0 * (-1.5 * lx + 0.5 * ly).exp(),
+                6.0 * (0.5 * lx - 1.5 * ly).exp(),
+                20.0 * (-0.5 * lx - 0.5 * ly).exp(),
+            ];
+            let c = [0.02 * lx * ly, 0.05 * ly, 0.05 * lx];
+            let off = |k: usize, a: usize, b: usize| c[k] * (d[a] * d[b]).sqrt();
+            Matrix3::new(
+                d[0],
+                off(0, 0, 1),
+                off(1, 0, 2),
+                off(0, 0, 1),
+                d[1],
+                off(2, 1, 2),
+                off(1, 0, 2),
+                off(2, 1, 2),
+                d[2],
+            )
+        };
         let mut t = DragTable::from_fn(&[1.0], 10.0, 8.0, 0.25, |_, x, y| Ok(f(x, y))).unwrap();
-        // A point inside one interval of each axis is bilinear-exact.
         let xs = quadrant_nodes(10.0, 1.0, 0.25);
         let ys = quadrant_nodes(8.0, 1.0, 0.25);
+        // Points inside intervals of each axis, near the centre and near the walls.
+        for (x, y) in [
+            (0.3 * xs[2] + 0.7 * xs[3], 0.6 * ys[1] + 0.4 * ys[2]),
+            (
+                0.5 * (xs[xs.len() - 2] + xs[xs.len() - 1]),
+                0.2 * ys[ys.len() - 3] + 0.8 * ys[ys.len() - 2],
+            ),
+        ] {
+            let m = t.resistance(1.0, x, y).unwrap().0;
+            assert!(
+                (m - f(x, y)).norm() < 1e-12 * f(x, y).norm(),
+                "at ({x}, {y})"
+            );
+        }
         let (x, y) = (0.3 * xs[2] + 0.7 * xs[3], 0.6 * ys[1] + 0.4 * ys[2]);
         let m = t.resistance(1.0, x, y).unwrap().0;
-        assert!((m - f(x, y)).norm() < 1e-12);
         let mm = t.resistance(1.0, -x, -y).unwrap().0;
         assert_eq!(mm[(0, 0)], m[(0, 0)]);
         assert_eq!(mm[(0, 1)], m[(0, 1)]);

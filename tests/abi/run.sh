@@ -77,6 +77,16 @@ step "build C test, static libacdep.a (pkg-config --static)" build_c_static
 step "build C++ test (pkg-config)" build_cpp
 step "build examples (pkg-config)" build_examples
 
+# The shared library carries its ABI version (SONAME, build.rs) and programs resolve it in PREFIX.
+soname() {
+    local name deps
+    name=$(readelf -d "$prefix/lib/libacdep.so" | sed -n 's/.*Library soname: \[\(.*\)\].*/\1/p')
+    # Captured first: `ldd | grep -q` would fail under pipefail when grep exits early (SIGPIPE).
+    deps=$(ldd "$build/test_c")
+    echo "SONAME $name"
+    [ -n "$name" ] && [ -e "$prefix/lib/$name" ] && grep -q "$name => $prefix/lib/$name" <<< "$deps"
+}
+step "libacdep.so has a SONAME that programs resolve in the prefix" soname
 no_shared_lib() { ! ldd "$build/test_c_static" | grep -q libacdep; }
 step "static test binary does not load libacdep.so" no_shared_lib
 step "run C test" "$build/test_c" "$cases"

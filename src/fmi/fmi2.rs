@@ -13,6 +13,7 @@
 #![allow(non_camel_case_types, non_snake_case)]
 #![allow(clippy::missing_safety_doc)] // the contract of each function is the FMI 2.0 standard's
 
+use super::glue::{slice, slice_mut, status, str_arg, with_model};
 use super::guard;
 use super::model::{load_case, CallResult, Model, SavedState, Status};
 use super::variables::{LogCategory, ValueType, VARIABLES};
@@ -81,13 +82,7 @@ pub struct fmi2CallbackFunctions {
 
 const OK: fmi2Status = 0;
 const DISCARD: fmi2Status = 2;
-const ERROR: fmi2Status = 3;
-const FATAL: fmi2Status = 4;
 const CO_SIMULATION: fmi2Type = 1;
-
-fn status(s: Status) -> fmi2Status {
-    s as fmi2Status
-}
 
 /// Sends one message through an FMI 2 logger with the format `"%s"` (so `%` in the message is
 /// never interpreted).
@@ -115,68 +110,6 @@ unsafe fn send(
     }
 }
 
-unsafe fn str_arg<'a>(p: fmi2String) -> Option<&'a str> {
-    if p.is_null() {
-        None
-    } else {
-        unsafe { CStr::from_ptr(p) }.to_str().ok()
-    }
-}
-
-/// Runs `f` on the instance behind `c`, turning `Err` into a logged `fmi2Error` and a panic into
-/// a logged `fmi2Fatal`.
-unsafe fn with_model(
-    c: fmi2Component,
-    function: &'static str,
-    f: impl FnOnce(&mut Model) -> CallResult<fmi2Status>,
-) -> fmi2Status {
-    if c.is_null() {
-        return ERROR;
-    }
-    let model = c.cast::<Model>();
-    match guard(|| {
-        let m = unsafe { &mut *model };
-        m.trace(|| function.to_string());
-        match f(m) {
-            Ok(s) => s,
-            Err(message) => status(m.fail(function, &message)),
-        }
-    }) {
-        Ok(s) => s,
-        Err(panic) => {
-            let _ = guard(|| {
-                let m = unsafe { &*model };
-                m.log(
-                    Status::Fatal,
-                    LogCategory::Error,
-                    &format!("{function}: internal error (a bug): {panic}"),
-                );
-            });
-            FATAL
-        }
-    }
-}
-
-unsafe fn slice<'a, T>(p: *const T, n: usize, what: &str) -> CallResult<&'a [T]> {
-    if n == 0 {
-        Ok(&[])
-    } else if p.is_null() {
-        Err(format!("{what} is NULL but {n} values were announced"))
-    } else {
-        Ok(unsafe { std::slice::from_raw_parts(p, n) })
-    }
-}
-
-unsafe fn slice_mut<'a, T>(p: *mut T, n: usize, what: &str) -> CallResult<&'a mut [T]> {
-    if n == 0 {
-        Ok(&mut [])
-    } else if p.is_null() {
-        Err(format!("{what} is NULL but {n} values were announced"))
-    } else {
-        Ok(unsafe { std::slice::from_raw_parts_mut(p, n) })
-    }
-}
-
 fn scalar(m: &Model, vr: fmi2ValueReference, want: ValueType) -> CallResult<(usize, usize)> {
     let s = m
         .layout()
@@ -201,6 +134,50 @@ fn vr_context(m: &Model, vr: fmi2ValueReference, e: String) -> String {
         ),
         None => e,
     }
+}
+
+/// The body of the `fmi2Get*` functions: `get(m, entry, element)` gives the value of each of the
+/// `nvr` scalar variables `vr` (of type `want`), written to `value`; errors name the variable.
+///
+/// # Safety
+/// `vr` and `value` are NULL or point to `nvr` values (readable / writable).
+unsafe fn get_scalars<T>(
+    m: &mut Model,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *mut T,
+    want: ValueType,
+    mut get: impl FnMut(&mut Model, usize, usize) -> CallResult<T>,
+) -> CallResult<fmi2Status> {
+    let vrs = unsafe { slice(vr, nvr, "vr") }?;
+    let out = unsafe { slice_mut(value, nvr, "value") }?;
+    for (&r, o) in vrs.iter().zip(out) {
+        let (e, i) = scalar(m, r, want)?;
+        *o = get(m, e, i).map_err(|e| vr_context(m, r, e))?;
+    }
+    Ok(OK)
+}
+
+/// The body of the `fmi2Set*` functions: `set(m, entry, element, v)` for each of the `nvr` scalar
+/// variables `vr` (of type `want`) and values `value`; errors name the variable.
+///
+/// # Safety
+/// `vr` and `value` are NULL or point to `nvr` readable values.
+unsafe fn set_scalars<T: Copy>(
+    m: &mut Model,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *const T,
+    want: ValueType,
+    mut set: impl FnMut(&mut Model, usize, usize, T) -> CallResult<()>,
+) -> CallResult<fmi2Status> {
+    let vrs = unsafe { slice(vr, nvr, "vr") }?;
+    let values = unsafe { slice(value, nvr, "value") }?;
+    for (&r, &v) in vrs.iter().zip(values) {
+        let (e, i) = scalar(m, r, want)?;
+        set(m, e, i, v).map_err(|e| vr_context(m, r, e))?;
+    }
+    Ok(OK)
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -399,13 +376,9 @@ pub unsafe extern "C" fn fmi2GetReal(
 ) -> fmi2Status {
     unsafe {
         with_model(c, "fmi2GetReal", |m| {
-            let vrs = slice(vr, nvr, "vr")?;
-            let out = slice_mut(value, nvr, "value")?;
-            for (&r, o) in vrs.iter().zip(out) {
-                let (e, i) = scalar(m, r, ValueType::Real)?;
-                *o = m.get_real(e, i).map_err(|e| vr_context(m, r, e))?;
-            }
-            Ok(OK)
+            get_scalars(m, vr, nvr, value, ValueType::Real, |m, e, i| {
+                m.get_real(e, i)
+            })
         })
     }
 }
@@ -420,16 +393,11 @@ pub unsafe extern "C" fn fmi2GetInteger(
 ) -> fmi2Status {
     unsafe {
         with_model(c, "fmi2GetInteger", |m| {
-            let vrs = slice(vr, nvr, "vr")?;
-            let out = slice_mut(value, nvr, "value")?;
-            for (&r, o) in vrs.iter().zip(out) {
-                let (e, i) = scalar(m, r, ValueType::Integer)?;
-                let v = m.get_integer(e, i).map_err(|e| vr_context(m, r, e))?;
-                *o = fmi2Integer::try_from(v).map_err(|_| {
-                    vr_context(m, r, format!("{v} exceeds the range of fmi2Integer"))
-                })?;
-            }
-            Ok(OK)
+            get_scalars(m, vr, nvr, value, ValueType::Integer, |m, e, i| {
+                let v = m.get_integer(e, i)?;
+                fmi2Integer::try_from(v)
+                    .map_err(|_| format!("{v} exceeds the range of fmi2Integer"))
+            })
         })
     }
 }
@@ -466,13 +434,9 @@ pub unsafe extern "C" fn fmi2GetString(
 ) -> fmi2Status {
     unsafe {
         with_model(c, "fmi2GetString", |m| {
-            let vrs = slice(vr, nvr, "vr")?;
-            let out = slice_mut(value, nvr, "value")?;
-            for (&r, o) in vrs.iter().zip(out) {
-                let (e, i) = scalar(m, r, ValueType::String)?;
-                *o = m.get_string(e, i)?.as_ptr();
-            }
-            Ok(OK)
+            get_scalars(m, vr, nvr, value, ValueType::String, |m, e, i| {
+                Ok(m.get_string(e, i)?.as_ptr())
+            })
         })
     }
 }
@@ -488,13 +452,9 @@ pub unsafe extern "C" fn fmi2SetReal(
 ) -> fmi2Status {
     unsafe {
         with_model(c, "fmi2SetReal", |m| {
-            let vrs = slice(vr, nvr, "vr")?;
-            let values = slice(value, nvr, "value")?;
-            for (&r, &v) in vrs.iter().zip(values) {
-                let (e, i) = scalar(m, r, ValueType::Real)?;
-                m.set_real(e, i, v).map_err(|e| vr_context(m, r, e))?;
-            }
-            Ok(OK)
+            set_scalars(m, vr, nvr, value, ValueType::Real, |m, e, i, v| {
+                m.set_real(e, i, v)
+            })
         })
     }
 }
@@ -509,14 +469,9 @@ pub unsafe extern "C" fn fmi2SetInteger(
 ) -> fmi2Status {
     unsafe {
         with_model(c, "fmi2SetInteger", |m| {
-            let vrs = slice(vr, nvr, "vr")?;
-            let values = slice(value, nvr, "value")?;
-            for (&r, &v) in vrs.iter().zip(values) {
-                let (e, i) = scalar(m, r, ValueType::Integer)?;
+            set_scalars(m, vr, nvr, value, ValueType::Integer, |m, e, i, v| {
                 m.set_integer(e, i, i64::from(v))
-                    .map_err(|e| vr_context(m, r, e))?;
-            }
-            Ok(OK)
+            })
         })
     }
 }
@@ -554,14 +509,10 @@ pub unsafe extern "C" fn fmi2SetString(
 ) -> fmi2Status {
     unsafe {
         with_model(c, "fmi2SetString", |m| {
-            let vrs = slice(vr, nvr, "vr")?;
-            let values = slice(value, nvr, "value")?;
-            for (&r, &v) in vrs.iter().zip(values) {
-                let (e, i) = scalar(m, r, ValueType::String)?;
+            set_scalars(m, vr, nvr, value, ValueType::String, |m, e, i, v| {
                 let text = str_arg(v).ok_or("a string value is NULL or not UTF-8")?;
-                m.set_string(e, i, text).map_err(|e| vr_context(m, r, e))?;
-            }
-            Ok(OK)
+                m.set_string(e, i, text)
+            })
         })
     }
 }

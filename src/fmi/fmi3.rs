@@ -16,10 +16,11 @@
 #![allow(clippy::missing_safety_doc)] // the contract of each function is the FMI 3.0 standard's
 #![allow(clippy::too_many_arguments)] // the signatures are the standard's
 
+use super::glue::{slice, slice_mut, str_arg, with_model};
 use super::guard;
 use super::model::{load_case, CallResult, Model, SavedState, Status};
 use super::variables::{LogCategory, ValueType, VARIABLES};
-use std::ffi::{c_char, c_uint, c_void, CStr, CString};
+use std::ffi::{c_char, c_uint, c_void, CString};
 
 /// `fmi3Instance`.
 pub type fmi3Instance = *mut c_void;
@@ -92,8 +93,6 @@ pub type fmi3LockPreemptionCallback = Option<unsafe extern "C" fn()>;
 pub type fmi3UnlockPreemptionCallback = Option<unsafe extern "C" fn()>;
 
 const OK: fmi3Status = 0;
-const ERROR: fmi3Status = 3;
-const FATAL: fmi3Status = 4;
 
 unsafe fn send(
     log: fmi3LogMessageCallback,
@@ -106,66 +105,6 @@ unsafe fn send(
         let category = CString::new(category).unwrap_or_default();
         let message = CString::new(message.replace('\0', " ")).unwrap_or_default();
         unsafe { log(env, s as fmi3Status, category.as_ptr(), message.as_ptr()) };
-    }
-}
-
-unsafe fn str_arg<'a>(p: fmi3String) -> Option<&'a str> {
-    if p.is_null() {
-        None
-    } else {
-        unsafe { CStr::from_ptr(p) }.to_str().ok()
-    }
-}
-
-unsafe fn with_model(
-    instance: fmi3Instance,
-    function: &'static str,
-    f: impl FnOnce(&mut Model) -> CallResult<fmi3Status>,
-) -> fmi3Status {
-    if instance.is_null() {
-        return ERROR;
-    }
-    let model = instance.cast::<Model>();
-    match guard(|| {
-        let m = unsafe { &mut *model };
-        m.trace(|| function.to_string());
-        match f(m) {
-            Ok(s) => s,
-            Err(message) => m.fail(function, &message) as fmi3Status,
-        }
-    }) {
-        Ok(s) => s,
-        Err(panic) => {
-            let _ = guard(|| {
-                let m = unsafe { &*model };
-                m.log(
-                    Status::Fatal,
-                    LogCategory::Error,
-                    &format!("{function}: internal error (a bug): {panic}"),
-                );
-            });
-            FATAL
-        }
-    }
-}
-
-unsafe fn slice<'a, T>(p: *const T, n: usize, what: &str) -> CallResult<&'a [T]> {
-    if n == 0 {
-        Ok(&[])
-    } else if p.is_null() {
-        Err(format!("{what} is NULL but {n} values were announced"))
-    } else {
-        Ok(unsafe { std::slice::from_raw_parts(p, n) })
-    }
-}
-
-unsafe fn slice_mut<'a, T>(p: *mut T, n: usize, what: &str) -> CallResult<&'a mut [T]> {
-    if n == 0 {
-        Ok(&mut [])
-    } else if p.is_null() {
-        Err(format!("{what} is NULL but {n} values were announced"))
-    } else {
-        Ok(unsafe { std::slice::from_raw_parts_mut(p, n) })
     }
 }
 
@@ -205,6 +144,56 @@ fn entries(
 
 fn named(entry: usize, e: String) -> String {
     format!("`{}`: {e}", VARIABLES[entry].fmi3_name())
+}
+
+/// The body of the `fmi3Get*` functions: `get(m, entry, element)` gives every element of the
+/// variables `vrs` (pointer and count; of type `want`, arrays element after element), written to
+/// `values`; errors name the variable.
+///
+/// # Safety
+/// The pointers of `vrs` and `values` are NULL or point to as many values as announced.
+unsafe fn get_values<T>(
+    m: &mut Model,
+    vrs: (*const fmi3ValueReference, usize),
+    values: *mut T,
+    n_values: usize,
+    want: ValueType,
+    mut get: impl FnMut(&mut Model, usize, usize) -> CallResult<T>,
+) -> CallResult<fmi3Status> {
+    let vrs = unsafe { slice(vrs.0, vrs.1, "valueReferences") }?;
+    let list = entries(m, vrs, want, n_values)?;
+    let mut out = unsafe { slice_mut(values, n_values, "values") }?.iter_mut();
+    for (entry, len) in list {
+        for i in 0..len {
+            *out.next().expect("counted") = get(m, entry, i).map_err(|e| named(entry, e))?;
+        }
+    }
+    Ok(OK)
+}
+
+/// The body of the `fmi3Set*` functions: `set(m, entry, element, v)` for every element of the
+/// variables `vrs` (of type `want`) with the values `values`; errors name the variable.
+///
+/// # Safety
+/// The pointers of `vrs` and `values` are NULL or point to as many values as announced.
+unsafe fn set_values<T: Copy>(
+    m: &mut Model,
+    vrs: (*const fmi3ValueReference, usize),
+    values: *const T,
+    n_values: usize,
+    want: ValueType,
+    mut set: impl FnMut(&mut Model, usize, usize, T) -> CallResult<()>,
+) -> CallResult<fmi3Status> {
+    let vrs = unsafe { slice(vrs.0, vrs.1, "valueReferences") }?;
+    let list = entries(m, vrs, want, n_values)?;
+    let mut input = unsafe { slice(values, n_values, "values") }?.iter();
+    for (entry, len) in list {
+        for i in 0..len {
+            let v = *input.next().expect("counted");
+            set(m, entry, i, v).map_err(|e| named(entry, e))?;
+        }
+    }
+    Ok(OK)
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -449,18 +438,12 @@ pub unsafe extern "C" fn fmi3GetFloat64(
     values: *mut fmi3Float64,
     nValues: usize,
 ) -> fmi3Status {
+    let vrs = (valueReferences, nValueReferences);
     unsafe {
         with_model(instance, "fmi3GetFloat64", |m| {
-            let vrs = slice(valueReferences, nValueReferences, "valueReferences")?;
-            let list = entries(m, vrs, ValueType::Real, nValues)?;
-            let mut out = slice_mut(values, nValues, "values")?.iter_mut();
-            for (entry, len) in list {
-                for i in 0..len {
-                    let v = m.get_real(entry, i).map_err(|e| named(entry, e))?;
-                    *out.next().expect("counted") = v;
-                }
-            }
-            Ok(OK)
+            get_values(m, vrs, values, nValues, ValueType::Real, |m, e, i| {
+                m.get_real(e, i)
+            })
         })
     }
 }
@@ -474,18 +457,12 @@ pub unsafe extern "C" fn fmi3GetInt64(
     values: *mut fmi3Int64,
     nValues: usize,
 ) -> fmi3Status {
+    let vrs = (valueReferences, nValueReferences);
     unsafe {
         with_model(instance, "fmi3GetInt64", |m| {
-            let vrs = slice(valueReferences, nValueReferences, "valueReferences")?;
-            let list = entries(m, vrs, ValueType::Integer, nValues)?;
-            let mut out = slice_mut(values, nValues, "values")?.iter_mut();
-            for (entry, len) in list {
-                for i in 0..len {
-                    let v = m.get_integer(entry, i).map_err(|e| named(entry, e))?;
-                    *out.next().expect("counted") = v;
-                }
-            }
-            Ok(OK)
+            get_values(m, vrs, values, nValues, ValueType::Integer, |m, e, i| {
+                m.get_integer(e, i)
+            })
         })
     }
 }
@@ -499,17 +476,12 @@ pub unsafe extern "C" fn fmi3GetString(
     values: *mut fmi3String,
     nValues: usize,
 ) -> fmi3Status {
+    let vrs = (valueReferences, nValueReferences);
     unsafe {
         with_model(instance, "fmi3GetString", |m| {
-            let vrs = slice(valueReferences, nValueReferences, "valueReferences")?;
-            let list = entries(m, vrs, ValueType::String, nValues)?;
-            let mut out = slice_mut(values, nValues, "values")?.iter_mut();
-            for (entry, len) in list {
-                for i in 0..len {
-                    *out.next().expect("counted") = m.get_string(entry, i)?.as_ptr();
-                }
-            }
-            Ok(OK)
+            get_values(m, vrs, values, nValues, ValueType::String, |m, e, i| {
+                Ok(m.get_string(e, i)?.as_ptr())
+            })
         })
     }
 }
@@ -524,18 +496,12 @@ pub unsafe extern "C" fn fmi3SetFloat64(
     values: *const fmi3Float64,
     nValues: usize,
 ) -> fmi3Status {
+    let vrs = (valueReferences, nValueReferences);
     unsafe {
         with_model(instance, "fmi3SetFloat64", |m| {
-            let vrs = slice(valueReferences, nValueReferences, "valueReferences")?;
-            let list = entries(m, vrs, ValueType::Real, nValues)?;
-            let mut input = slice(values, nValues, "values")?.iter();
-            for (entry, len) in list {
-                for i in 0..len {
-                    let v = *input.next().expect("counted");
-                    m.set_real(entry, i, v).map_err(|e| named(entry, e))?;
-                }
-            }
-            Ok(OK)
+            set_values(m, vrs, values, nValues, ValueType::Real, |m, e, i, v| {
+                m.set_real(e, i, v)
+            })
         })
     }
 }
@@ -549,18 +515,12 @@ pub unsafe extern "C" fn fmi3SetInt64(
     values: *const fmi3Int64,
     nValues: usize,
 ) -> fmi3Status {
+    let vrs = (valueReferences, nValueReferences);
     unsafe {
         with_model(instance, "fmi3SetInt64", |m| {
-            let vrs = slice(valueReferences, nValueReferences, "valueReferences")?;
-            let list = entries(m, vrs, ValueType::Integer, nValues)?;
-            let mut input = slice(values, nValues, "values")?.iter();
-            for (entry, len) in list {
-                for i in 0..len {
-                    let v = *input.next().expect("counted");
-                    m.set_integer(entry, i, v).map_err(|e| named(entry, e))?;
-                }
-            }
-            Ok(OK)
+            set_values(m, vrs, values, nValues, ValueType::Integer, |m, e, i, v| {
+                m.set_integer(e, i, v)
+            })
         })
     }
 }
@@ -574,19 +534,13 @@ pub unsafe extern "C" fn fmi3SetString(
     values: *const fmi3String,
     nValues: usize,
 ) -> fmi3Status {
+    let vrs = (valueReferences, nValueReferences);
     unsafe {
         with_model(instance, "fmi3SetString", |m| {
-            let vrs = slice(valueReferences, nValueReferences, "valueReferences")?;
-            let list = entries(m, vrs, ValueType::String, nValues)?;
-            let mut input = slice(values, nValues, "values")?.iter();
-            for (entry, len) in list {
-                for i in 0..len {
-                    let text = str_arg(*input.next().expect("counted"))
-                        .ok_or("a string value is NULL or not UTF-8")?;
-                    m.set_string(entry, i, text).map_err(|e| named(entry, e))?;
-                }
-            }
-            Ok(OK)
+            set_values(m, vrs, values, nValues, ValueType::String, |m, e, i, v| {
+                let text = str_arg(v).ok_or("a string value is NULL or not UTF-8")?;
+                m.set_string(e, i, text)
+            })
         })
     }
 }

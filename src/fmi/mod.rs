@@ -5,8 +5,9 @@
 //! * [`model`]: the version-independent instance (state machine, parameters, inputs, steps,
 //!   FMU states), in safe Rust.
 //! * [`fmi2`] and [`fmi3`]: the exported C functions (`fmi2*`, `fmi3*`; the two prefixes let one
-//!   shared library serve both FMUs). All `unsafe` FMI code is in these two files; every exported
-//!   function catches panics ([`guard`]) and never prints to stdout or stderr.
+//!   shared library serve both FMUs), over the argument and instance glue they share (`glue`).
+//!   All `unsafe` FMI code is in these three files; every exported function catches panics
+//!   ([`guard`]) and never prints to stdout or stderr.
 //! * [`model_description`] and [`package`]: the `modelDescription.xml` files and the `.fmu`
 //!   archives written by `acdep fmu`.
 //!
@@ -18,6 +19,7 @@
 
 pub mod fmi2;
 pub mod fmi3;
+mod glue;
 pub mod model;
 pub mod model_description;
 pub mod package;

@@ -7,7 +7,7 @@
 //! on 2 cores); `-- --quick` only 16 cells per radius; `ACDEP_BENCH_FULL=1` also times the whole
 //! default case (0.5 s of simulated time) in `"dns"`.
 
-use acdep::config::Fidelity;
+use acdep::config::{DipoleInteractions, Fidelity};
 use acdep::{Case, CaseConfig, Simulation};
 use std::time::Instant;
 
@@ -88,9 +88,10 @@ fn main() {
         }
     }
     // The default case to t = 0.5 s.
-    let run = |fidelity: Fidelity| {
+    let run = |fidelity: Fidelity, interactions: DipoleInteractions| {
         let mut cfg = CaseConfig::default_case();
         cfg.model.fidelity = fidelity;
+        cfg.model.dipole_interactions = interactions;
         let t0 = Instant::now();
         let mut sim = Simulation::new(Case::new(cfg).unwrap()).unwrap();
         let mut aligned = None;
@@ -102,14 +103,19 @@ fn main() {
         }
         (t0.elapsed().as_secs_f64(), sim.steps_taken(), aligned)
     };
-    let (wall, steps, aligned) = run(Fidelity::Dipole);
-    println!(
-        "default case, dipole: {wall:.3} s wall for 0.5 s ({steps} steps); within 2 deg of 90 at t = {:.4} s after {:.3} s wall",
-        aligned.map_or(f64::NAN, |a| a.0),
-        aligned.map_or(f64::NAN, |a| a.1)
-    );
+    for (label, interactions) in [
+        ("dipole", DipoleInteractions::Isolated),
+        ("dipole with box corrections", DipoleInteractions::Box),
+    ] {
+        let (wall, steps, aligned) = run(Fidelity::Dipole, interactions);
+        println!(
+            "default case, {label}: {wall:.3} s wall for 0.5 s ({steps} steps); within 2 deg of 90 at t = {:.4} s after {:.3} s wall",
+            aligned.map_or(f64::NAN, |a| a.0),
+            aligned.map_or(f64::NAN, |a| a.1)
+        );
+    }
     if std::env::var("ACDEP_BENCH_FULL").is_ok_and(|v| v == "1") {
-        let (wall, steps, aligned) = run(Fidelity::Dns);
+        let (wall, steps, aligned) = run(Fidelity::Dns, DipoleInteractions::Isolated);
         println!(
             "default case, dns: {wall:.1} s wall for 0.5 s ({steps} steps); within 2 deg of 90 at t = {:.4} s after {:.1} s wall",
             aligned.map_or(f64::NAN, |a| a.0),

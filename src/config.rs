@@ -129,6 +129,23 @@ pub enum Fidelity {
     Dipole,
 }
 
+/// Most particles of a `dipole_interactions = "box"` case (its coupling workspaces are fixed).
+pub const MAX_BOX_INTERACTION_PARTICLES: usize = 16;
+
+/// How the `"dipole"` fidelity treats the electrode box (`[model] dipole_interactions`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum DipoleInteractions {
+    /// The early-stage model of the paper's Table 1: free-space point-dipole pair forces and the
+    /// isolated-particle drag in the box, no hydrodynamic interaction.
+    #[default]
+    Isolated,
+    /// The same point dipoles with their images in the electrode box (electrode attraction and
+    /// wall-modified pair forces) and the first-reflection hydrodynamic interaction through the
+    /// box's flow: agrees with `"dns"` far from contact (`docs/dynamics.md`, item 3).
+    Box,
+}
+
 /// Physical model options.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -136,6 +153,9 @@ pub struct ModelConfig {
     /// `"dns"` (default) or `"dipole"`.
     #[serde(default)]
     pub fidelity: Fidelity,
+    /// `"isolated"` (default) or `"box"`; only with `fidelity = "dipole"`.
+    #[serde(default)]
+    pub dipole_interactions: DipoleInteractions,
 }
 
 /// Run length and output of `acdep run`.
@@ -394,6 +414,26 @@ impl Case {
         )?;
         positive("fluid.viscosity", f.viscosity, "Pa s")?;
         validate_field(&config.field)?;
+        if config.model.dipole_interactions != DipoleInteractions::Isolated
+            && config.model.fidelity != Fidelity::Dipole
+        {
+            return Err(Error::config(
+                "model.dipole_interactions",
+                "applies to fidelity = \"dipole\" only (the \"dns\" model resolves the box and \
+                 the interactions itself): remove it or set fidelity = \"dipole\"",
+            ));
+        }
+        if config.model.dipole_interactions == DipoleInteractions::Box
+            && config.particles.len() > MAX_BOX_INTERACTION_PARTICLES
+        {
+            return Err(Error::config(
+                "model.dipole_interactions",
+                format!(
+                    "\"box\" takes at most {MAX_BOX_INTERACTION_PARTICLES} particles, the case has {}",
+                    config.particles.len()
+                ),
+            ));
+        }
         if config.particles.is_empty() {
             return Err(Error::config(
                 "particles",
@@ -699,6 +739,46 @@ mod tests {
             key_of(with(|c| c.domain.cells_per_radius = Some(4000.0))),
             "domain.cells_per_radius"
         );
+    }
+
+    #[test]
+    fn box_interactions_need_the_dipole_fidelity_and_at_most_16_particles() {
+        let e = with(|c| c.model.dipole_interactions = DipoleInteractions::Box);
+        let text = e.as_ref().unwrap_err().to_string();
+        assert!(text.contains("fidelity = \"dipole\""), "{text}");
+        assert_eq!(key_of(e), "model.dipole_interactions");
+        let ok = with(|c| {
+            c.model.fidelity = Fidelity::Dipole;
+            c.model.dipole_interactions = DipoleInteractions::Box;
+        });
+        assert!(ok.is_ok());
+        let text = DEFAULT_CASE_TOML.replace(
+            "fidelity = \"dns\"",
+            "fidelity = \"dipole\"\ndipole_interactions = \"box\"",
+        );
+        assert_eq!(
+            Case::from_toml_str(&text)
+                .unwrap()
+                .config()
+                .model
+                .dipole_interactions,
+            DipoleInteractions::Box
+        );
+        let many = with(|c| {
+            c.model.fidelity = Fidelity::Dipole;
+            c.model.dipole_interactions = DipoleInteractions::Box;
+            let p = c.particles[0].clone();
+            c.particles = (0..17)
+                .map(|k| {
+                    let mut q = p.clone();
+                    q.x = -40e-6 + 5e-6 * k as f64;
+                    q.y = 30e-6 * if k % 2 == 0 { 1.0 } else { -1.0 };
+                    q.radius = 2e-6;
+                    q
+                })
+                .collect();
+        });
+        assert_eq!(key_of(many), "model.dipole_interactions");
     }
 
     #[test]

@@ -47,7 +47,7 @@ fn allocations_in_steps(sim: &mut Simulation, steps: usize) -> (usize, usize) {
     (COUNT.load(Ordering::SeqCst), recomputed)
 }
 
-/// One test function: the counter is global, so the two fidelities run one after the other.
+/// One test function: the counter is global, so the fidelities run one after the other.
 #[test]
 fn steps_do_not_allocate() {
     let mut cfg = CaseConfig::default_case();
@@ -55,6 +55,14 @@ fn steps_do_not_allocate() {
     let mut sim = Simulation::new(Case::new(cfg).unwrap()).unwrap();
     sim.advance_to(0.1).unwrap(); // computes the drag nodes this run visits
     assert_eq!(allocations_in_steps(&mut sim, 50).0, 0, "dipole");
+
+    // With the box corrections, from the start: the first-reflection fields of new nodes go into
+    // slots allocated up front.
+    let mut cfg = CaseConfig::default_case();
+    cfg.model.fidelity = Fidelity::Dipole;
+    cfg.model.dipole_interactions = acdep::config::DipoleInteractions::Box;
+    let mut sim = Simulation::new(Case::new(cfg).unwrap()).unwrap();
+    assert_eq!(allocations_in_steps(&mut sim, 60).0, 0, "dipole, box");
 
     let mut cfg = CaseConfig::default_case();
     cfg.domain.cells_per_radius = Some(6.0);

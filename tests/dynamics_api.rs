@@ -42,8 +42,45 @@ fn advance_to_lands_exactly_and_the_unlike_pair_turns_perpendicular() {
     assert!(sim.min_gap() > 0.0);
 }
 
+/// The default case on the dipole model with the box corrections.
+fn dipole_box_default() -> Case {
+    let mut cfg = CaseConfig::default_case();
+    cfg.model.fidelity = Fidelity::Dipole;
+    cfg.model.dipole_interactions = acdep::config::DipoleInteractions::Box;
+    Case::new(cfg).unwrap()
+}
+
+/// Every case shipped in `examples/cases` validates and builds a simulation.
+#[test]
+fn shipped_cases_build() {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/cases");
+    let mut names: Vec<_> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    names.sort();
+    assert!(names.len() >= 7, "{names:?}");
+    for path in names {
+        let mut cfg = CaseConfig::from_file(&path).unwrap();
+        // Build on the cheap fidelity (dns set-up is covered elsewhere), box corrections kept.
+        if cfg.model.fidelity == Fidelity::Dns {
+            cfg.model.fidelity = Fidelity::Dipole;
+        }
+        let sim = Simulation::new(Case::new(cfg).unwrap());
+        assert!(sim.is_ok(), "{}: {:?}", path.display(), sim.err());
+    }
+}
+
 #[test]
 fn save_restore_and_clone_continue_bit_identically() {
+    for case in [dipole_default, dipole_box_default] {
+        save_restore_and_clone_of(case);
+    }
+}
+
+fn save_restore_and_clone_of(case: fn() -> Case) {
+    let dipole_default = case;
     let mut a = Simulation::new(dipole_default()).unwrap();
     a.advance_to(0.02).unwrap();
     a.set_field(4e4, 1e7).unwrap();

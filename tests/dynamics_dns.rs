@@ -91,8 +91,8 @@ fn pairs_align_like_parallel_unlike_perpendicular_in_opposite_senses() {
     }
 }
 
-/// Item 3: at d = 8a in this box the `dns` and `dipole` rotation rates differ by far more than 5 %
-/// (both the electrode walls, which strengthen the DEP pair force, and the 2D hydrodynamic
+/// Item 3: at d = 8a in this box the `dns` and isolated `dipole` rotation rates differ by far
+/// more than 5 % (both the electrode walls, which strengthen the DEP pair force, and the 2D hydrodynamic
 /// interaction, which in a closed box speeds up the counter-motion of the pair, are O(1) effects
 /// at d = 8a in a 20 a box; see docs/dynamics.md). What the coupling must get right is checked
 /// here: the ratio of the two rates is exactly the product of the ratio of the DEP forces (Maxwell
@@ -156,6 +156,32 @@ fn dns_and_dipole_rotation_rates_differ_by_the_wall_and_interaction_factors() {
             }
         }
     }
+    // The first-reflection model of `dipole_interactions = "box"` against the IB grand
+    // resistance: the same relative mobility to 2 % (observed 1 %: its neglected terms are
+    // O(a^2/d^2) = 1.6 % at 8a).
+    let mut table = acdep::coupling::DragTable::with_flow_fields(&[1.0], grid, 0.0, 8).unwrap();
+    let m11 = table
+        .resistance(1.0, c[0].center.x, c[0].center.y)
+        .unwrap()
+        .0
+        .try_inverse()
+        .unwrap();
+    let m22 = table
+        .resistance(1.0, c[1].center.x, c[1].center.y)
+        .unwrap()
+        .0
+        .try_inverse()
+        .unwrap();
+    let m21 = table.interaction(1.0, c[0].center, c[1].center).unwrap().0 * m11;
+    let m12 = table.interaction(1.0, c[1].center, c[0].center).unwrap().0 * m22;
+    let e3 = nalgebra::Vector3::new(e(0), e(1), 0.0);
+    let first_reflection =
+        (e3.transpose() * (m11 + m22 - m12 - m21) * e3)[0] / (e3.transpose() * (m11 + m22) * e3)[0];
+    eprintln!(
+        "mobility factor: IB {:.4}, first reflection {first_reflection:.4}",
+        m_rel / m_rel0
+    );
+    assert!((first_reflection / (m_rel / m_rel0) - 1.0).abs() < 0.02);
     let predicted = (f_dns / f_dip) * (m_rel / m_rel0);
     let observed = dns / dip;
     eprintln!("d = {d}: dns {dns:e} dipole {dip:e} ratio {observed:.4}; DEP factor {:.4}, mobility factor {:.4}, product {predicted:.4}", f_dns / f_dip, m_rel / m_rel0);
@@ -267,5 +293,43 @@ fn time_to_alignment_converges_in_grid_and_step() {
             100.0 * (t32 / t - 1.0)
         );
         assert!((t32 / t - 1.0).abs() < 0.03);
+    }
+}
+
+/// Item 3 with the box corrections of the dipole model (`dipole_interactions = "box"`: the
+/// dipoles' electrode-box images and the first-reflection hydrodynamic interaction): its initial
+/// rotation rate agrees with the dns rate within 5 % at d = 6a, 8a and 10a for ++, +- and --
+/// pairs (observed 1.0–3.2 %; the model neglects O(a^2/d^2) terms, mutual polarisation and the
+/// Faxén correction, about 1.5 % each at 8a, and its drag table has the 4-cells-per-radius error
+/// of about 2 %), while the isolated model of the paper's Table 1 is 16–119 % off there. Against
+/// the IB grand resistance, the first-reflection relative mobility of a ++ pair at d = 8a is
+/// checked in `dns_and_dipole_rotation_rates_differ_by_the_wall_and_interaction_factors`' pieces.
+#[test]
+fn dipole_with_box_corrections_matches_dns_far_from_contact() {
+    use acdep::config::DipoleInteractions;
+    for (s0, s1) in [(PLUS, PLUS), (PLUS, MINUS), (MINUS, MINUS)] {
+        for d in [6.0, 8.0, 10.0] {
+            let cfg = pair_case(s0, s1, d, 45.0, 8.0, Fidelity::Dns);
+            let dns = pair_rate(&Simulation::new(Case::new(cfg.clone()).unwrap()).unwrap());
+            let mut c = cfg;
+            c.model.fidelity = Fidelity::Dipole;
+            let isolated = pair_rate(&Simulation::new(Case::new(c.clone()).unwrap()).unwrap());
+            c.model.dipole_interactions = DipoleInteractions::Box;
+            let boxed = pair_rate(&Simulation::new(Case::new(c).unwrap()).unwrap());
+            eprintln!(
+                "{s0} {s1} d = {d}: dns {dns:.4e}, dipole isolated {isolated:.4e} (dns/dipole {:.3}), \
+                 box {boxed:.4e} ({:.3})",
+                dns / isolated,
+                dns / boxed
+            );
+            assert!(
+                (dns / boxed - 1.0).abs() < 0.05,
+                "{s0} {s1} d = {d}: {dns} vs {boxed}"
+            );
+            assert!(
+                (dns / isolated - 1.0).abs() > 0.15,
+                "{s0} {s1} d = {d}: {dns} vs {isolated}"
+            );
+        }
     }
 }

@@ -33,7 +33,7 @@
 //! walls from 11–14 % (bilinear in x, y) to about 2 %, the position jitter of the solves themselves.
 
 use crate::error::{Error, Result};
-use crate::flow::StokesSolver;
+use crate::flow::{RigidMotion, StokesSolver};
 use crate::geometry::Circle;
 use crate::grid::Grid;
 use crate::stats::SolveStats;
@@ -54,6 +54,33 @@ pub struct DragTable {
     solver: Option<StokesSolver>,
     /// Workspace for one 3 x 3 resistance.
     work: DMatrix<f64>,
+    /// The flow fields of the nodes, for the first-reflection interaction (`None` unless asked
+    /// for with [`DragTable::with_flow_fields`]).
+    flows: Option<FlowCache>,
+}
+
+/// The velocity fields of the three unit motions (ux, uy, omega) of the isolated particle at table
+/// nodes, on the faces of the tabulation grid, in a fixed number of slots allocated once. A node
+/// whose slot was reused is solved again when needed: the cold solves give bit-identical fields,
+/// so what is cached never changes a result.
+#[derive(Debug)]
+struct FlowCache {
+    grid: Grid,
+    slots: Vec<FlowSlot>,
+    /// Pressure scratch for [`StokesSolver::write_fields`].
+    pressure: Vec<f64>,
+    /// Use counter (least recently used slot is refilled).
+    clock: u64,
+}
+
+#[derive(Debug)]
+struct FlowSlot {
+    /// `(table, node i, node j)` held, if any.
+    key: Option<(usize, usize, usize)>,
+    last_used: u64,
+    /// `u` of motion `k` at `k * nu + face`, `v` likewise.
+    u: Vec<f64>,
+    v: Vec<f64>,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -143,6 +170,30 @@ impl DragTable {
         Ok(table)
     }
 
+    /// Like [`DragTable::new`], and also keeps the flow fields of the nodes for
+    /// [`DragTable::interaction`], in `slots` node slots (at least the 4 nodes that one particle's
+    /// interpolation needs per particle of the case; each slot holds `3 (nu + nv)` values of the
+    /// tabulation grid).
+    pub fn with_flow_fields(radii: &[f64], grid: Grid, g_min: f64, slots: usize) -> Result<Self> {
+        let mut table = Self::new(radii, grid, g_min)?;
+        let tab = tabulation_grid(grid);
+        let (nu, nv) = ((tab.nx + 1) * tab.ny, tab.nx * (tab.ny + 1));
+        table.flows = Some(FlowCache {
+            grid: tab,
+            slots: (0..slots.max(4))
+                .map(|_| FlowSlot {
+                    key: None,
+                    last_used: 0,
+                    u: vec![0.0; 3 * nu],
+                    v: vec![0.0; 3 * nv],
+                })
+                .collect(),
+            pressure: vec![0.0; tab.cell_count()],
+            clock: 0,
+        });
+        Ok(table)
+    }
+
     fn empty(radii: &[f64], half_width: f64, half_height: f64, g_min: f64) -> Self {
         let mut tables: Vec<(f64, QuadrantTable)> = vec![];
         for &r in radii {
@@ -172,6 +223,7 @@ impl DragTable {
             tables,
             solver: None,
             work: DMatrix::zeros(3, 3),
+            flows: None,
         }
     }
 
@@ -225,24 +277,7 @@ impl DragTable {
         let j1 = (j + 1).min(self.tables[ti].1.ys.len() - 1);
         for (ii, jj) in [(i, j), (i1, j), (i, j1), (i1, j1)] {
             if self.tables[ti].1.values[jj * nx + ii].is_none() {
-                let (nxv, nyv) = (self.tables[ti].1.xs[ii], self.tables[ti].1.ys[jj]);
-                let solver = self.solver.as_mut().ok_or_else(|| {
-                    Error::State("drag table node missing and no solver to compute it".into())
-                })?;
-                solver.clear_warm_starts();
-                let s = solver.resistance(
-                    &[Circle::new(Vector2::new(nxv, nyv), radius)],
-                    TABLE_TOLERANCE,
-                    1000,
-                    &mut self.work,
-                )?;
-                stats.iterations += s.iterations;
-                stats.relative_residual = stats.relative_residual.max(s.relative_residual);
-                let w = &self.work;
-                // Symmetrise (R is symmetric to the solver tolerance).
-                let m = Matrix3::from_fn(|a, b| 0.5 * (w[(a, b)] + w[(b, a)]));
-                check(&m, nxv, nyv)?;
-                self.tables[ti].1.values[jj * nx + ii] = Some(m);
+                self.compute_node(ti, ii, jj, &mut stats)?;
             }
         }
         let t = &self.tables[ti].1;
@@ -265,6 +300,223 @@ impl DragTable {
         r[(1, 2)] = sx * m[(1, 2)];
         r[(2, 1)] = sx * m[(2, 1)];
         Ok((r, stats))
+    }
+}
+
+impl DragTable {
+    /// Computes node `(ii, jj)` of table `ti`: its resistance and, with flow fields kept, its
+    /// three unit-motion fields (into the least recently used slot). Cold solves, so the result
+    /// does not depend on what was computed before.
+    fn compute_node(
+        &mut self,
+        ti: usize,
+        ii: usize,
+        jj: usize,
+        stats: &mut SolveStats,
+    ) -> Result<()> {
+        let radius = self.tables[ti].0;
+        let nx = self.tables[ti].1.xs.len();
+        let (x, y) = (self.tables[ti].1.xs[ii], self.tables[ti].1.ys[jj]);
+        let circle = [Circle::new(Vector2::new(x, y), radius)];
+        let solver = self.solver.as_mut().ok_or_else(|| {
+            Error::State("drag table node missing and no solver to compute it".into())
+        })?;
+        let mut add = |s: SolveStats| {
+            stats.iterations += s.iterations;
+            stats.relative_residual = stats.relative_residual.max(s.relative_residual);
+        };
+        let m = match &mut self.flows {
+            None => {
+                solver.clear_warm_starts();
+                add(solver.resistance(&circle, TABLE_TOLERANCE, 1000, &mut self.work)?);
+                let w = &self.work;
+                // Symmetrise (R is symmetric to the solver tolerance).
+                Matrix3::from_fn(|a, b| 0.5 * (w[(a, b)] + w[(b, a)]))
+            }
+            Some(flows) => {
+                flows.clock += 1;
+                let slot = flows
+                    .slots
+                    .iter()
+                    .enumerate()
+                    .min_by_key(|(_, s)| s.last_used)
+                    .map(|(k, _)| k)
+                    .expect("at least one slot");
+                let (nu, nv) = (
+                    (flows.grid.nx + 1) * flows.grid.ny,
+                    flows.grid.nx * (flows.grid.ny + 1),
+                );
+                let mut r = Matrix3::zeros();
+                for k in 0..3 {
+                    let mut motion = RigidMotion::default();
+                    match k {
+                        0 => motion.velocity.x = 1.0,
+                        1 => motion.velocity.y = 1.0,
+                        _ => motion.angular_velocity = 1.0,
+                    }
+                    solver.clear_warm_starts();
+                    add(solver.solve_motion(&circle, &[motion], TABLE_TOLERANCE, 1000)?);
+                    // Column k of R: minus the hydrodynamic load of unit motion k.
+                    let load = solver.loads()[0];
+                    r[(0, k)] = -load.force.x;
+                    r[(1, k)] = -load.force.y;
+                    r[(2, k)] = -load.torque;
+                    let s = &mut flows.slots[slot];
+                    solver.write_fields(
+                        &mut s.u[k * nu..(k + 1) * nu],
+                        &mut s.v[k * nv..(k + 1) * nv],
+                        &mut flows.pressure,
+                    )?;
+                }
+                let s = &mut flows.slots[slot];
+                s.key = Some((ti, ii, jj));
+                s.last_used = flows.clock;
+                Matrix3::from_fn(|a, b| 0.5 * (r[(a, b)] + r[(b, a)]))
+            }
+        };
+        check(&m, x, y)?;
+        self.tables[ti].1.values[jj * nx + ii] = Some(m);
+        Ok(())
+    }
+
+    /// The first-reflection hydrodynamic interaction (eq. H1 of `docs/dynamics.md`): the 3 x 3
+    /// matrix `W` whose column `k` is the velocity `(u, v)` and half the vorticity of the fluid at
+    /// `obs` when an isolated particle of `radius` centred at `source` moves with unit motion `k`
+    /// (ux, uy, omega) in the box. A force-free particle at `obs` moves with that velocity and
+    /// spins with half the vorticity, up to `O(a^2/d^2)` (Faxén). The field of a source between
+    /// nodes is that of each of the four surrounding nodes, translated with the source, blended
+    /// with the table's weights (eq. H2), and mirrored into the other quadrants.
+    /// Needs [`DragTable::with_flow_fields`].
+    pub fn interaction(
+        &mut self,
+        radius: f64,
+        source: Vector2<f64>,
+        obs: Vector2<f64>,
+    ) -> Result<(Matrix3<f64>, SolveStats)> {
+        let mut stats = SolveStats::default();
+        if self.flows.is_none() {
+            return Err(Error::State(
+                "the drag table keeps no flow fields (DragTable::with_flow_fields)".into(),
+            ));
+        }
+        let ti = self
+            .tables
+            .iter()
+            .position(|(r, _)| *r == radius)
+            .ok_or_else(|| Error::State(format!("no drag table for radius {radius}")))?;
+        let (sx, sy) = (sign(source.x), sign(source.y));
+        let src = Vector2::new(source.x.abs(), source.y.abs());
+        let obs = Vector2::new(sx * obs.x, sy * obs.y);
+        let table = &self.tables[ti].1;
+        let (i, fx) = locate_log_gap(&table.xs, &table.log_gx, table.edge_x, src.x);
+        let (j, fy) = locate_log_gap(&table.ys, &table.log_gy, table.edge_y, src.y);
+        let nxn = table.xs.len();
+        let i1 = (i + 1).min(nxn - 1);
+        let j1 = (j + 1).min(table.ys.len() - 1);
+        let corners = [(i, j), (i1, j), (i, j1), (i1, j1)];
+        let weights = [
+            (1.0 - fx) * (1.0 - fy),
+            fx * (1.0 - fy),
+            (1.0 - fx) * fy,
+            fx * fy,
+        ];
+        let mut w = Matrix3::zeros();
+        for (&(ii, jj), &weight) in corners.iter().zip(&weights) {
+            if weight == 0.0 {
+                continue;
+            }
+            let slot = self.flow_slot(ti, ii, jj, &mut stats)?;
+            let table = &self.tables[ti].1;
+            let node = Vector2::new(table.xs[ii], table.ys[jj]);
+            let flows = self.flows.as_ref().expect("checked above");
+            // The node's field, translated with the source (eq. H2).
+            w += weight * flows.sample(slot, obs - (src - node));
+        }
+        // Mirror back: W = P W' P, P = diag(s_x, s_y, s_x s_y).
+        let p = [sx, sy, sx * sy];
+        Ok((Matrix3::from_fn(|a, b| p[a] * w[(a, b)] * p[b]), stats))
+    }
+
+    /// The slot holding the fields of node `(ii, jj)` of table `ti`, solving for them if needed.
+    fn flow_slot(
+        &mut self,
+        ti: usize,
+        ii: usize,
+        jj: usize,
+        stats: &mut SolveStats,
+    ) -> Result<usize> {
+        let flows = self.flows.as_mut().expect("flow fields kept");
+        flows.clock += 1;
+        let clock = flows.clock;
+        if let Some(k) = flows.slots.iter().position(|s| s.key == Some((ti, ii, jj))) {
+            flows.slots[k].last_used = clock;
+            return Ok(k);
+        }
+        self.compute_node(ti, ii, jj, stats)?;
+        let flows = self.flows.as_ref().expect("flow fields kept");
+        Ok(flows
+            .slots
+            .iter()
+            .position(|s| s.key == Some((ti, ii, jj)))
+            .expect("just computed"))
+    }
+}
+
+impl FlowCache {
+    /// `(u, v, omega / 2)` at `p` for each of the three unit motions of slot `slot` (columns),
+    /// bilinear in the face values (zero beyond the no-slip walls), the vorticity from the corner
+    /// values `dv/dx - du/dy` of the face differences.
+    fn sample(&self, slot: usize, p: Vector2<f64>) -> Matrix3<f64> {
+        let g = &self.grid;
+        let (nx, ny) = (g.nx, g.ny);
+        let (nu, nv) = ((nx + 1) * ny, nx * (ny + 1));
+        let s = &self.slots[slot];
+        let mut out = Matrix3::zeros();
+        let (fx, fy) = ((p.x - g.x_min) / g.h, (p.y - g.y_min) / g.h);
+        if !(0.0..=nx as f64).contains(&fx) || !(0.0..=ny as f64).contains(&fy) {
+            return out; // outside the box: the walls are at rest
+        }
+        for k in 0..3 {
+            let u = &s.u[k * nu..(k + 1) * nu];
+            let v = &s.v[k * nv..(k + 1) * nv];
+            // u at (x_face(i), y_centre(j)); ghost rows beyond the y walls mirror to zero.
+            let u_at = |i: i64, j: i64| -> f64 {
+                let i = i.clamp(0, nx as i64) as usize;
+                if j < 0 {
+                    -u[i]
+                } else if j >= ny as i64 {
+                    -u[(ny - 1) * (nx + 1) + i]
+                } else {
+                    u[j as usize * (nx + 1) + i]
+                }
+            };
+            let v_at = |i: i64, j: i64| -> f64 {
+                let j = j.clamp(0, ny as i64) as usize;
+                if i < 0 {
+                    -v[j * nx]
+                } else if i >= nx as i64 {
+                    -v[j * nx + nx - 1]
+                } else {
+                    v[j * nx + i as usize]
+                }
+            };
+            let bilinear = |f: &dyn Fn(i64, i64) -> f64, x: f64, y: f64| {
+                let (i0, j0) = (x.floor(), y.floor());
+                let (tx, ty) = (x - i0, y - j0);
+                let (i0, j0) = (i0 as i64, j0 as i64);
+                (1.0 - tx) * (1.0 - ty) * f(i0, j0)
+                    + tx * (1.0 - ty) * f(i0 + 1, j0)
+                    + (1.0 - tx) * ty * f(i0, j0 + 1)
+                    + tx * ty * f(i0 + 1, j0 + 1)
+            };
+            // Corner (x_face(i), y_face(j)) vorticity, in units of 1/h.
+            let vorticity =
+                |i: i64, j: i64| (v_at(i, j) - v_at(i - 1, j)) - (u_at(i, j) - u_at(i, j - 1));
+            out[(0, k)] = bilinear(&u_at, fx, fy - 0.5);
+            out[(1, k)] = bilinear(&v_at, fx - 0.5, fy);
+            out[(2, k)] = 0.5 * bilinear(&vorticity, fx, fy) / g.h;
+        }
+        out
     }
 }
 
@@ -437,5 +689,39 @@ mod tests {
         assert_eq!(mx[(0, 1)], -m[(0, 1)]);
         assert_eq!(mx[(0, 2)], m[(0, 2)]);
         assert_eq!(mx[(1, 2)], -m[(1, 2)]);
+    }
+
+    /// The two first-reflection estimates of the coupling of a pair, `W(x_2; x_1) M_11` and
+    /// `(W(x_1; x_2) M_22)^T`, agree as the reciprocal theorem demands (to < 1 %; observed
+    /// 0.5–0.9 % from d = 3a to 10a in the 20 a box), and a coupling at 8 a is a sizeable part of
+    /// the self mobility (the 2D interaction decays slowly).
+    #[test]
+    fn first_reflection_coupling_is_reciprocal() {
+        let grid = Grid::centered(320, 320, 20.0, 20.0);
+        let mut t = DragTable::with_flow_fields(&[1.0], grid, 0.125, 8).unwrap();
+        for d in [3.0f64, 6.0, 8.0, 10.0] {
+            let th = 45f64.to_radians();
+            let x1 = Vector2::new(-0.5 * d * th.sin(), -0.5 * d * th.cos());
+            let x2 = -x1;
+            let m11 = t
+                .resistance(1.0, x1.x, x1.y)
+                .unwrap()
+                .0
+                .try_inverse()
+                .unwrap();
+            let m22 = t
+                .resistance(1.0, x2.x, x2.y)
+                .unwrap()
+                .0
+                .try_inverse()
+                .unwrap();
+            let m21 = t.interaction(1.0, x1, x2).unwrap().0 * m11;
+            let m12 = t.interaction(1.0, x2, x1).unwrap().0 * m22;
+            let asymmetry = (m21 - m12.transpose()).norm() / m21.norm();
+            assert!(asymmetry < 0.01, "d = {d}: {asymmetry}");
+            if d == 8.0 {
+                assert!(m21.norm() > 0.1 * m11.norm(), "{m21} {m11}");
+            }
+        }
     }
 }

@@ -70,7 +70,7 @@ mod state;
 
 pub use drag::DragTable;
 
-use crate::config::{validate_field, Case, Fidelity, FieldConfig};
+use crate::config::{validate_field, Case, DipoleInteractions, Fidelity, FieldConfig};
 use crate::electric::materials::Material;
 use crate::electric::{DepLoad, ElectricBoundary, ElectricSolver};
 use crate::error::{Error, Result};
@@ -79,7 +79,7 @@ use crate::geometry::Circle;
 use crate::grid::Grid;
 use crate::particles::{self, BoxDomain, ContactModel};
 use crate::stats::SolveStats;
-use nalgebra::{Complex, DMatrix, Vector2, Vector3};
+use nalgebra::{Complex, DMatrix, Matrix3, Vector2, Vector3};
 
 /// Without `solver.max_step`, the largest internal step, in time units `mu / (eps_f E_ref^2)`.
 /// It bounds the step when the particles (nearly) stand still.
@@ -182,8 +182,10 @@ struct EvalStats {
 /// Fidelity-specific solvers and caches.
 #[derive(Debug)]
 enum Model {
-    /// Point dipoles and the tabulated isolated-particle resistance.
-    Dipole { drag: Box<DragTable> },
+    /// Point dipoles and the tabulated isolated-particle resistance; with `in_box`, the dipoles'
+    /// electrode-box images and the first-reflection hydrodynamic interaction
+    /// (`[model] dipole_interactions = "box"`).
+    Dipole { drag: Box<DragTable>, in_box: bool },
     /// Sharp-interface electric solve, Maxwell stress, IB Stokes resistance.
     Dns(Box<DnsModel>),
 }
@@ -235,6 +237,11 @@ struct Physics {
     work: Vec<f64>,
     /// Workspace: the Cholesky factor of a 3N x 3N system.
     factor: linalg::SpdFactor,
+    /// Workspace: the Cholesky factor of the first-reflection mobility (`"dipole"` in the box).
+    mobility_factor: linalg::SpdFactor,
+    /// Evaluations where the first-reflection mobility was not positive definite (particles too
+    /// close for a far-field interaction) and the isolated resistances were used instead.
+    interactions_dropped: u64,
 }
 
 impl Physics {
@@ -262,8 +269,22 @@ impl Physics {
             .collect();
         let contact = ContactModel::for_grid(grid.h);
         let model = match cfg.model.fidelity {
-            Fidelity::Dipole => Model::Dipole {
-                drag: Box::new(DragTable::new(&radii, grid, 0.5 * contact.range)?),
+            Fidelity::Dipole => match cfg.model.dipole_interactions {
+                DipoleInteractions::Isolated => Model::Dipole {
+                    drag: Box::new(DragTable::new(&radii, grid, 0.5 * contact.range)?),
+                    in_box: false,
+                },
+                // Four node fields per particle's interpolation, and as many again so that
+                // nodes shared between steps stay cached.
+                DipoleInteractions::Box => Model::Dipole {
+                    drag: Box::new(DragTable::with_flow_fields(
+                        &radii,
+                        grid,
+                        0.5 * contact.range,
+                        8 * n,
+                    )?),
+                    in_box: true,
+                },
             },
             Fidelity::Dns => Model::Dns(Box::new(DnsModel {
                 electric: ElectricSolver::new(grid, ElectricBoundary::ElectrodeBox),
@@ -298,6 +319,8 @@ impl Physics {
             rhs: vec![0.0; 3 * n],
             work: vec![0.0; 3 * n],
             factor: linalg::SpdFactor::new(3 * n),
+            mobility_factor: linalg::SpdFactor::new(3 * n),
+            interactions_dropped: 0,
         })
     }
 
@@ -384,8 +407,18 @@ impl Physics {
     fn forces(&mut self, out: &mut Loads) -> SolveStats {
         out.dep.iter_mut().for_each(|l| *l = Vector3::zeros());
         match &self.model {
-            Model::Dipole { .. } => {
+            Model::Dipole { in_box: false, .. } => {
                 dipole::add_pair_loads(&self.circles, &self.cm, &mut out.dep);
+            }
+            Model::Dipole { in_box: true, .. } => {
+                let (w, h) = (self.grid.width(), self.grid.height());
+                dipole::add_box_image_loads(
+                    &self.circles,
+                    &self.cm,
+                    0.5 * w,
+                    0.5 * h,
+                    &mut out.dep,
+                );
             }
             Model::Dns(dns) => {
                 for (o, l) in out.dep.iter_mut().zip(&dns.loads) {
@@ -417,8 +450,8 @@ impl Physics {
         let n = pos.len();
         let mut stats = SolveStats::default();
         match &mut self.model {
-            Model::Dipole { drag } => {
-                // No hydrodynamic interaction: a block-diagonal R.
+            Model::Dipole { drag, in_box } => {
+                // Without interaction: a block-diagonal R.
                 out.resistance.fill(0.0);
                 for i in 0..n {
                     let (r, s) = drag.resistance(self.radii[i], pos[i].x, pos[i].y)?;
@@ -427,6 +460,20 @@ impl Physics {
                         for b in 0..3 {
                             out.resistance[(3 * i + a, 3 * i + b)] = r[(a, b)];
                         }
+                    }
+                }
+                if *in_box && n > 1 {
+                    let interacting = first_reflection_resistance(
+                        drag,
+                        &self.radii,
+                        pos,
+                        &mut self.mobility_factor,
+                        &mut self.rhs,
+                        &mut out.resistance,
+                        &mut stats,
+                    )?;
+                    if !interacting {
+                        self.interactions_dropped += 1;
                     }
                 }
             }
@@ -1121,3 +1168,88 @@ fn add_stats(a: &mut SolveStats, b: &SolveStats) {
     a.iterations += b.iterations;
     a.relative_residual = a.relative_residual.max(b.relative_residual);
 }
+
+/// The grand resistance of the first-reflection model (eq. H3 of `docs/dynamics.md`), from the
+/// block-diagonal isolated resistances in `resistance`: the mobility `M` with the isolated blocks
+/// `M_ii = R1(x_i)^-1` and the couplings `M_ji = W(x_j; x_i) M_ii` (the flow of particle `i`,
+/// moving under its load, carries and spins the force-free particle `j`), symmetrised (the
+/// reciprocal theorem; the two first-reflection estimates differ by < 1 % at d >= 3a), is
+/// inverted into `resistance`. Returns `false`, leaving the isolated blocks, when `M` is not
+/// positive definite (the far-field coupling is then not meaningful).
+fn first_reflection_resistance(
+    drag: &mut DragTable,
+    radii: &[f64],
+    pos: &[Vector2<f64>],
+    factor: &mut linalg::SpdFactor,
+    rhs: &mut [f64],
+    resistance: &mut DMatrix<f64>,
+    stats: &mut SolveStats,
+) -> Result<bool> {
+    let n = pos.len();
+    if n > MAX_FIRST_REFLECTION {
+        return Err(Error::State(format!(
+            "the box interaction of the dipole model takes at most {MAX_FIRST_REFLECTION} \
+             particles, not {n}"
+        )));
+    }
+    let zero = Matrix3::zeros();
+    let mut isolated = [zero; MAX_FIRST_REFLECTION];
+    for (i, m) in isolated.iter_mut().enumerate().take(n) {
+        let r = Matrix3::from_fn(|a, b| resistance[(3 * i + a, 3 * i + b)]);
+        *m = r.try_inverse().ok_or_else(|| {
+            Error::Solver(format!("isolated resistance of particle {i} is singular"))
+        })?;
+    }
+    let mut coupling = [[zero; MAX_FIRST_REFLECTION]; MAX_FIRST_REFLECTION];
+    for i in 0..n {
+        for j in 0..n {
+            if i != j {
+                let (w, s) = drag.interaction(radii[i], pos[i], pos[j])?;
+                add_stats(stats, &s);
+                coupling[j][i] = w * isolated[i];
+            }
+        }
+    }
+    let positive = factor
+        .factor_with(|m| {
+            for j in 0..n {
+                for i in 0..n {
+                    let b = if i == j {
+                        isolated[i]
+                    } else {
+                        0.5 * (coupling[j][i] + coupling[i][j].transpose())
+                    };
+                    for a in 0..3 {
+                        for c in 0..3 {
+                            m[(3 * j + a, 3 * i + c)] = b[(a, c)];
+                        }
+                    }
+                }
+            }
+        })
+        .is_ok();
+    if !positive {
+        return Ok(false);
+    }
+    let m = 3 * n;
+    for col in 0..m {
+        rhs[..m].iter_mut().for_each(|v| *v = 0.0);
+        rhs[col] = 1.0;
+        factor.solve_in_place(&mut rhs[..m])?;
+        for row in 0..m {
+            resistance[(row, col)] = rhs[row];
+        }
+    }
+    for row in 0..m {
+        for col in 0..row {
+            let v = 0.5 * (resistance[(row, col)] + resistance[(col, row)]);
+            resistance[(row, col)] = v;
+            resistance[(col, row)] = v;
+        }
+    }
+    Ok(true)
+}
+
+/// Most particles of the `"dipole"` model with box interactions (stack workspaces; validated in
+/// [`Case::new`]).
+const MAX_FIRST_REFLECTION: usize = crate::config::MAX_BOX_INTERACTION_PARTICLES;

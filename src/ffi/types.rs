@@ -288,7 +288,10 @@ impl AcdepConfig {
                     angle: p.angle,
                 })
                 .collect(),
-            model: ModelConfig { fidelity },
+            model: ModelConfig {
+                fidelity,
+                ..ModelConfig::default()
+            },
             run: RunConfig::default(),
             solver: SolverConfig::default(),
         })

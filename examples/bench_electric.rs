@@ -6,6 +6,10 @@
 //! back; wall clock), which filters out most of the interference of other processes on a shared
 //! machine.
 //!
+//! A second table splits the cost: the first solve of a fresh solver, the assembly of the fine
+//! operator, the multigrid hierarchy set-up, one V-cycle, one vector update and one inner
+//! product, each in work units.
+//!
 //! Run with `cargo run --release --example bench_electric`.
 
 use acdep::electric::{ElectricBoundary, ElectricSolver};
@@ -42,6 +46,7 @@ fn main() {
             (1.0 + k) / (1.0 - k)
         }),
     ];
+    let mut split = Vec::new();
     println!("| cells | particles | operator (ms) | cold iterations | cold WU | warm iterations | warm WU |");
     println!("|---|---|---|---|---|---|---|");
     // ACDEP_BENCH_SIZES="256,512" restricts the grid sizes (default 256, 512, 1024).
@@ -55,14 +60,18 @@ fn main() {
             let mut solver = ElectricSolver::new(grid, ElectricBoundary::ElectrodeBox);
             let ratios = [ratio; 2];
             let (start, moved) = (pair(0.0), pair(0.01));
+            let t0 = now(clock);
             solver
                 .solve(&start, &ratios, 1e-8, 200)
                 .expect("first solve");
+            let first_t = now(clock) - t0;
             let reps = (8_000_000 / (n * n)).max(4);
             // Interleaved: every repetition times the operator, a cold solve and a warm
             // re-solve back to back, so a burst of load hits all three alike; the minimum of
             // each over the repetitions is reported.
             let (mut op, mut cold_t, mut warm_t) = (f64::INFINITY, f64::INFINITY, f64::INFINITY);
+            // Cost split: assembly, hierarchy, V-cycle, vector update, inner product.
+            let mut parts = [f64::INFINITY; 5];
             let (mut cold, mut warm) = (SolveStats::default(), SolveStats::default());
             for _ in 0..REPEATS {
                 let t0 = now(clock);
@@ -81,7 +90,46 @@ fn main() {
                     .solve(&moved, &ratios, 1e-8, 200)
                     .expect("warm solve");
                 warm_t = warm_t.min(now(clock) - t0);
+                let t0 = now(clock);
+                solver.bench_assembly(&moved, &ratios);
+                let t1 = now(clock);
+                solver.bench_hierarchy();
+                let t2 = now(clock);
+                let inner = (reps / 4).max(2);
+                for _ in 0..inner {
+                    solver.bench_vcycle();
+                }
+                let t3 = now(clock);
+                for _ in 0..reps {
+                    solver.bench_vector_pass();
+                }
+                let t4 = now(clock);
+                let mut acc = Complex::new(0.0, 0.0);
+                for _ in 0..reps {
+                    acc += solver.bench_dot();
+                }
+                let t5 = now(clock);
+                std::hint::black_box(acc);
+                let times = [
+                    t1 - t0,
+                    t2 - t1,
+                    (t3 - t2) / inner as f64,
+                    (t4 - t3) / reps as f64,
+                    (t5 - t4) / reps as f64,
+                ];
+                for (p, t) in parts.iter_mut().zip(times) {
+                    *p = p.min(t);
+                }
             }
+            split.push(format!(
+                "| {n}^2 | {label} | {:.0} | {:.1} | {:.1} | {:.2} | {:.2} | {:.2} |",
+                first_t / op,
+                parts[0] / op,
+                parts[1] / op,
+                parts[2] / op,
+                parts[3] / op,
+                parts[4] / op
+            ));
             println!(
                 "| {n}^2 | {label} | {:.3} | {} | {:.0} | {} | {:.0} |",
                 op * 1e3,
@@ -91,5 +139,15 @@ fn main() {
                 warm_t / op
             );
         }
+    }
+    println!();
+    println!(
+        "Cost split in WU (min over the repetitions; first solve = fresh solver, full set-up):"
+    );
+    println!();
+    println!("| cells | particles | first solve | assembly | hierarchy | V-cycle | vector update | inner product |");
+    println!("|---|---|---|---|---|---|---|---|");
+    for row in split {
+        println!("{row}");
     }
 }

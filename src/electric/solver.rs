@@ -410,6 +410,46 @@ impl ElectricSolver {
         self.residual_into(7);
     }
 
+    /// Benchmark hook: re-assembles the fine operator for `particles` (no hierarchy, no solve).
+    #[doc(hidden)]
+    pub fn bench_assembly(&mut self, particles: &[Circle], permittivity_ratio: &[C64]) {
+        let (dx, dy) = match self.boundary {
+            ElectricBoundary::ElectrodeBox => (false, true),
+            ElectricBoundary::Dirichlet(_) => (true, true),
+        };
+        self.disc
+            .assemble(particles, permittivity_ratio, self.scheme, dx, dy);
+    }
+
+    /// Benchmark hook: rebuilds the multigrid hierarchy from the current fine operator.
+    #[doc(hidden)]
+    pub fn bench_hierarchy(&mut self) {
+        self.mg.set_operator(&self.disc.ax, &self.disc.ay);
+    }
+
+    /// Benchmark hook: one preconditioner application (V-cycle) `work[1] = M work[0]`.
+    #[doc(hidden)]
+    pub fn bench_vcycle(&mut self) {
+        let [r, z, ..] = &mut self.work;
+        self.mg.apply(r, z);
+    }
+
+    /// Benchmark hook: one vector update pass of the Krylov loop, `work[2] += a work[3]`.
+    #[doc(hidden)]
+    pub fn bench_vector_pass(&mut self) {
+        let [_, _, p, v, ..] = &mut self.work;
+        let a = C64::new(1e-3, 0.0);
+        for (p, v) in p.iter_mut().zip(v.iter()) {
+            *p += a * *v;
+        }
+    }
+
+    /// Benchmark hook: one inner product of two work vectors.
+    #[doc(hidden)]
+    pub fn bench_dot(&mut self) -> C64 {
+        dot_c(&self.work[2], &self.work[3])
+    }
+
     /// Cell values of the potential `phi~` (nondimensional, units `E0 a`), index `j nx + i`.
     pub fn potential(&self) -> &[C64] {
         &self.phi

@@ -12,11 +12,18 @@
 //! restriction its transpose, smoothing red-black Gauss-Seidel, reversed after the coarse
 //! correction: the V-cycle is a complex *symmetric* linear operator, as COCG requires.
 
-use super::assembly::{apply_five_point, C64};
+use super::assembly::C64;
 
 const ZERO: C64 = C64 { re: 0.0, im: 0.0 };
 
-/// One grid level: operator and vectors.
+/// Cell flag: the 5-point stencil of the cell is the unit Laplacian (all four faces exactly 1,
+/// no wall neighbour), so smoothing and residual need neither coefficients nor the diagonal.
+const UNIT: u8 = 1;
+/// Cell flag: both prolongation weights are exactly 3/4 and both coarse parents are real cells
+/// (no wall mirror), so the transfer uses the constant bilinear weights 9/16, 3/16, 3/16, 1/16.
+const STANDARD: u8 = 2;
+
+/// One grid level: operator, transfer weights and (coarse levels only) vectors.
 #[derive(Debug, Clone)]
 struct Level {
     nx: usize,
@@ -28,13 +35,17 @@ struct Level {
     /// every cell of this (fine) level (eq. M2); the other parent gets `1 - w`.
     wx: Vec<C64>,
     wy: Vec<C64>,
+    /// [`UNIT`] / [`STANDARD`] flags of every cell.
+    flags: Vec<u8>,
+    /// Solution and right-hand side of the coarse levels (empty on the finest level, whose
+    /// vectors are the caller's).
     x: Vec<C64>,
     b: Vec<C64>,
-    r: Vec<C64>,
 }
 
 impl Level {
-    fn new(nx: usize, ny: usize) -> Self {
+    fn new(nx: usize, ny: usize, vectors: bool) -> Self {
+        let v = if vectors { nx * ny } else { 0 };
         Level {
             nx,
             ny,
@@ -43,79 +54,110 @@ impl Level {
             inv_diag: vec![ZERO; nx * ny],
             wx: vec![C64::new(0.75, 0.0); nx * ny],
             wy: vec![C64::new(0.75, 0.0); nx * ny],
-            x: vec![ZERO; nx * ny],
-            b: vec![ZERO; nx * ny],
-            r: vec![ZERO; nx * ny],
+            flags: vec![0; nx * ny],
+            x: vec![ZERO; v],
+            b: vec![ZERO; v],
         }
     }
 
+    /// Inverse diagonal and [`UNIT`] flag of every cell.
     fn update_diagonal(&mut self) {
         let (nx, ny) = (self.nx, self.ny);
+        let one = C64::new(1.0, 0.0);
         for j in 0..ny {
             for i in 0..nx {
                 let c = j * nx + i;
-                let d = self.ax[j * (nx + 1) + i]
-                    + self.ax[j * (nx + 1) + i + 1]
-                    + self.ay[c]
-                    + self.ay[c + nx];
+                let (aw, ae, as_, an) = (
+                    self.ax[j * (nx + 1) + i],
+                    self.ax[j * (nx + 1) + i + 1],
+                    self.ay[c],
+                    self.ay[c + nx],
+                );
+                let d = aw + ae + as_ + an;
                 self.inv_diag[c] = if d.im == 0.0 && d.re != 0.0 {
                     C64::new(1.0 / d.re, 0.0)
                 } else if d.norm() > 0.0 {
-                    C64::new(1.0, 0.0) / d
+                    one / d
                 } else {
                     ZERO
                 };
+                let interior = i > 0 && i + 1 < nx && j > 0 && j + 1 < ny;
+                let unit = interior && aw == one && ae == one && as_ == one && an == one;
+                self.flags[c] = (self.flags[c] & !UNIT) | if unit { UNIT } else { 0 };
             }
         }
     }
 
-    /// Red-black Gauss-Seidel on the cells of row `j` with `(i + j) % 2 == color`.
+    /// `sum_Q a_PQ x_Q` over the neighbours of cell `(i, j)` (`c = j nx + i`).
+    #[inline(always)]
+    fn neighbour_sum(&self, x: &[C64], i: usize, j: usize, c: usize) -> C64 {
+        let nx = self.nx;
+        if self.flags[c] & UNIT != 0 {
+            return (x[c - 1] + x[c + 1]) + (x[c - nx] + x[c + nx]);
+        }
+        let fxr = j * nx + j;
+        let mut s = ZERO;
+        if i > 0 {
+            s += self.ax[fxr + i] * x[c - 1];
+        }
+        if i + 1 < nx {
+            s += self.ax[fxr + i + 1] * x[c + 1];
+        }
+        if j > 0 {
+            s += self.ay[c] * x[c - nx];
+        }
+        if j + 1 < self.ny {
+            s += self.ay[c + nx] * x[c + nx];
+        }
+        s
+    }
+
+    /// Gauss-Seidel update of the cells of row `j` with `(i + j) % 2 == color`.
     #[inline]
-    fn smooth_row(&mut self, color: usize, j: usize) {
-        let (nx, ny) = (self.nx, self.ny);
-        let (ax, ay, x, b, inv) = (&self.ax, &self.ay, &mut self.x, &self.b, &self.inv_diag);
-        let row = j * nx;
-        let fxr = j * (nx + 1);
+    fn relax_row(&self, b: &[C64], x: &mut [C64], color: usize, j: usize) {
+        let row = j * self.nx;
         let mut i = (color + j) % 2;
-        while i < nx {
+        while i < self.nx {
             let c = row + i;
-            let mut s = b[c];
-            if i > 0 {
-                s += ax[fxr + i] * x[c - 1];
-            }
-            if i + 1 < nx {
-                s += ax[fxr + i + 1] * x[c + 1];
-            }
-            if j > 0 {
-                s += ay[c] * x[c - nx];
-            }
-            if j + 1 < ny {
-                s += ay[c + nx] * x[c + nx];
-            }
-            x[c] = s * inv[c];
+            let s = b[c] + self.neighbour_sum(x, i, j, c);
+            x[c] = if self.flags[c] & UNIT != 0 {
+                0.25 * s
+            } else {
+                s * self.inv_diag[c]
+            };
             i += 2;
         }
     }
 
-    /// One full red-black sweep, colour `first` then the other, fused in a single pass over the
-    /// rows (the second colour lags one row behind, which gives exactly the two-pass result at
-    /// half the memory traffic).
-    fn smooth(&mut self, first: usize) {
-        let second = 1 - first;
-        for j in 0..=self.ny {
-            if j < self.ny {
-                self.smooth_row(first, j);
-            }
-            if j >= 1 {
-                self.smooth_row(second, j - 1);
-            }
+    /// First half-sweep from a zero guess on the red cells (`(i + j)` even) of row `j`:
+    /// `x = D^-1 b`, no neighbours.
+    #[inline]
+    fn red_from_zero(&self, b: &[C64], x: &mut [C64], j: usize) {
+        let row = j * self.nx;
+        let mut i = j % 2;
+        while i < self.nx {
+            let c = row + i;
+            x[c] = if self.flags[c] & UNIT != 0 {
+                0.25 * b[c]
+            } else {
+                b[c] * self.inv_diag[c]
+            };
+            i += 2;
         }
     }
 
-    fn residual(&mut self) {
-        apply_five_point(self.nx, self.ny, &self.ax, &self.ay, &self.x, &mut self.r);
-        for (r, b) in self.r.iter_mut().zip(&self.b) {
-            *r = *b - *r;
+    /// Red-black symmetric Gauss-Seidel sweep (red then black, then reversed), both colours
+    /// fused in one pass over the rows (the second colour lags one row behind).
+    fn symmetric_sweep(&self, b: &[C64], x: &mut [C64]) {
+        for (first, second) in [(0, 1), (1, 0)] {
+            for j in 0..=self.ny {
+                if j < self.ny {
+                    self.relax_row(b, x, first, j);
+                }
+                if j >= 1 {
+                    self.relax_row(b, x, second, j - 1);
+                }
+            }
         }
     }
 }
@@ -139,31 +181,142 @@ fn series(pieces: &[(C64, f64)]) -> C64 {
     C64::new(1.0, 0.0) / resistance
 }
 
+/// Exact solver of the coarsest level: dense LU factorisation with partial pivoting of the
+/// `n x n` 5-point matrix (`n <=` [`DIRECT_CELLS`]), factored once per operator.
+#[derive(Debug, Clone)]
+struct CoarseLu {
+    n: usize,
+    /// Row-major `L \ U` factors (unit lower triangle implicit).
+    lu: Vec<C64>,
+    /// Row interchanges of the elimination, in order.
+    pivot: Vec<usize>,
+}
+
+impl CoarseLu {
+    fn new(n: usize) -> Self {
+        CoarseLu {
+            n,
+            lu: vec![ZERO; n * n],
+            pivot: vec![0; n],
+        }
+    }
+
+    fn factor(&mut self, lev: &Level) {
+        let (n, nx, ny) = (self.n, lev.nx, lev.ny);
+        let a = &mut self.lu;
+        a.iter_mut().for_each(|v| *v = ZERO);
+        for j in 0..ny {
+            for i in 0..nx {
+                let c = j * nx + i;
+                let (aw, ae, as_, an) = (
+                    lev.ax[j * (nx + 1) + i],
+                    lev.ax[j * (nx + 1) + i + 1],
+                    lev.ay[c],
+                    lev.ay[c + nx],
+                );
+                a[c * n + c] = aw + ae + as_ + an;
+                if i > 0 {
+                    a[c * n + c - 1] = -aw;
+                }
+                if i + 1 < nx {
+                    a[c * n + c + 1] = -ae;
+                }
+                if j > 0 {
+                    a[c * n + c - nx] = -as_;
+                }
+                if j + 1 < ny {
+                    a[c * n + c + nx] = -an;
+                }
+            }
+        }
+        for k in 0..n {
+            let mut p = k;
+            for r in k + 1..n {
+                if a[r * n + k].norm_sqr() > a[p * n + k].norm_sqr() {
+                    p = r;
+                }
+            }
+            self.pivot[k] = p;
+            if p != k {
+                for col in 0..n {
+                    a.swap(k * n + col, p * n + col);
+                }
+            }
+            let d = a[k * n + k];
+            if d.norm() == 0.0 {
+                continue;
+            }
+            let inv = C64::new(1.0, 0.0) / d;
+            for r in k + 1..n {
+                let f = a[r * n + k] * inv;
+                a[r * n + k] = f;
+                if f != ZERO {
+                    for col in k + 1..n {
+                        let u = a[k * n + col];
+                        a[r * n + col] -= f * u;
+                    }
+                }
+            }
+        }
+    }
+
+    /// `x = A^-1 b`.
+    fn solve(&self, b: &[C64], x: &mut [C64]) {
+        let (n, a) = (self.n, &self.lu);
+        x.copy_from_slice(b);
+        for k in 0..n {
+            x.swap(k, self.pivot[k]);
+        }
+        for r in 1..n {
+            let mut s = x[r];
+            for col in 0..r {
+                s -= a[r * n + col] * x[col];
+            }
+            x[r] = s;
+        }
+        for r in (0..n).rev() {
+            let mut s = x[r];
+            for col in r + 1..n {
+                s -= a[r * n + col] * x[col];
+            }
+            let d = a[r * n + r];
+            x[r] = if d.norm() == 0.0 { ZERO } else { s / d };
+        }
+    }
+}
+
 /// The multigrid hierarchy and its workspaces, allocated once for a grid.
 #[derive(Debug, Clone)]
 pub struct Multigrid {
     levels: Vec<Level>,
+    /// Exact solver of the coarsest level (if it has at most [`DIRECT_CELLS`] cells).
+    direct: Option<CoarseLu>,
     /// Sign of the mirrored ghost value beyond the x walls / y walls: -1 Dirichlet, +1 insulating.
     mirror_x: f64,
     mirror_y: f64,
 }
 
-/// Coarsest level: at most this many cells, solved by symmetric Gauss-Seidel sweeps.
+/// Coarsening stops at a level of at most this many cells.
 const COARSEST_CELLS: usize = 64;
+/// The coarsest level is solved exactly (dense LU) up to this many cells, otherwise (very
+/// anisotropic grids) by [`COARSEST_SWEEPS`] symmetric Gauss-Seidel sweeps.
+const DIRECT_CELLS: usize = 256;
 const COARSEST_SWEEPS: usize = 40;
 
 impl Multigrid {
     /// Hierarchy for an `nx x ny` grid; `dirichlet_x`/`dirichlet_y` give the wall types.
     pub fn new(nx: usize, ny: usize, dirichlet_x: bool, dirichlet_y: bool) -> Self {
-        let mut levels = vec![Level::new(nx, ny)];
+        let mut levels = vec![Level::new(nx, ny, false)];
         let (mut n, mut m) = (nx, ny);
         while n * m > COARSEST_CELLS && n >= 2 && m >= 2 {
             n = n.div_ceil(2);
             m = m.div_ceil(2);
-            levels.push(Level::new(n, m));
+            levels.push(Level::new(n, m, true));
         }
+        let cells = n * m;
         Multigrid {
             levels,
+            direct: (cells <= DIRECT_CELLS).then(|| CoarseLu::new(cells)),
             mirror_x: if dirichlet_x { -1.0 } else { 1.0 },
             mirror_y: if dirichlet_y { -1.0 } else { 1.0 },
         }
@@ -185,39 +338,165 @@ impl Multigrid {
             prolongation_weights(&mut fine[l - 1], coarse[0].nx, coarse[0].ny);
             coarse[0].update_diagonal();
         }
+        if let Some(lu) = &mut self.direct {
+            lu.factor(self.levels.last().expect("at least one level"));
+        }
     }
 
-    /// `z = M r`: one V(1,1) cycle from a zero guess.
+    /// `z = M r`: one V(1,1) cycle from a zero guess (red-black Gauss-Seidel, red first on the
+    /// way down, black first on the way up, exact coarsest solve), so `M` is complex symmetric.
+    ///
+    /// Equivalent, in exact arithmetic, to the textbook cycle, with three savings that follow
+    /// from the zero guess and the red-black ordering: the first red half-sweep is `x = D^-1 b`;
+    /// after the pre-smoothing the residual vanishes on the black cells (just relaxed), and on
+    /// the red cells it is `sum_Q a_PQ x_Q` (their `b - a_PP x_P` is zero), so only red cells
+    /// are restricted; on the way up the black half-sweep overwrites the black values, so the
+    /// coarse correction is prolonged to the red cells only.
     pub fn apply(&mut self, r: &[C64], z: &mut [C64]) {
-        self.levels[0].b.copy_from_slice(r);
-        self.cycle(0);
-        z.copy_from_slice(&self.levels[0].x);
-    }
-
-    fn cycle(&mut self, l: usize) {
         let last = self.levels.len() - 1;
-        let lev = &mut self.levels[l];
-        lev.x.iter_mut().for_each(|v| *v = ZERO);
-        if l == last {
-            for _ in 0..COARSEST_SWEEPS {
-                lev.smooth(0);
-                lev.smooth(1);
-            }
+        if last == 0 {
+            self.coarsest(r, z);
             return;
         }
-        lev.smooth(0);
-        lev.residual();
-        {
+        for l in 0..last {
             let (fine, coarse) = self.levels.split_at_mut(l + 1);
-            restrict(&fine[l], &mut coarse[0], self.mirror_x, self.mirror_y);
+            let (f, c) = (&mut fine[l], &mut coarse[0]);
+            c.b.iter_mut().for_each(|v| *v = ZERO);
+            if l == 0 {
+                pre_smooth_restrict(f, r, z, c, self.mirror_x, self.mirror_y);
+            } else {
+                let (mut x, b) = (std::mem::take(&mut f.x), std::mem::take(&mut f.b));
+                pre_smooth_restrict(f, &b, &mut x, c, self.mirror_x, self.mirror_y);
+                (f.x, f.b) = (x, b);
+            }
         }
-        self.cycle(l + 1);
         {
-            let (fine, coarse) = self.levels.split_at_mut(l + 1);
-            prolong_add(&coarse[0], &mut fine[l], self.mirror_x, self.mirror_y);
+            let lev = &mut self.levels[last];
+            let (b, mut x) = (std::mem::take(&mut lev.b), std::mem::take(&mut lev.x));
+            self.coarsest(&b, &mut x);
+            let lev = &mut self.levels[last];
+            (lev.b, lev.x) = (b, x);
         }
-        let lev = &mut self.levels[l];
-        lev.smooth(1);
+        for l in (0..last).rev() {
+            let (fine, coarse) = self.levels.split_at_mut(l + 1);
+            let (f, c) = (&mut fine[l], &coarse[0]);
+            if l == 0 {
+                prolong_post_smooth(f, r, z, c, self.mirror_x, self.mirror_y);
+            } else {
+                let (mut x, b) = (std::mem::take(&mut f.x), std::mem::take(&mut f.b));
+                prolong_post_smooth(f, &b, &mut x, c, self.mirror_x, self.mirror_y);
+                (f.x, f.b) = (x, b);
+            }
+        }
+    }
+
+    /// Coarsest-level solve `x = A^-1 b` (exact, or symmetric Gauss-Seidel sweeps from zero).
+    fn coarsest(&self, b: &[C64], x: &mut [C64]) {
+        let lev = self.levels.last().expect("at least one level");
+        if let Some(lu) = &self.direct {
+            lu.solve(b, x);
+        } else {
+            x.iter_mut().for_each(|v| *v = ZERO);
+            for _ in 0..COARSEST_SWEEPS {
+                lev.symmetric_sweep(b, x);
+            }
+        }
+    }
+}
+
+/// Pre-smoothing from a zero guess (red `x = D^-1 b`, then black), then restriction of the
+/// residual of the red cells `r_P = sum_Q a_PQ x_Q` to `c.b` (which must be zero on entry).
+/// One pass over the rows: red row `j`, black row `j - 1`, residual of row `j - 2`.
+fn pre_smooth_restrict(f: &Level, b: &[C64], x: &mut [C64], c: &mut Level, mx: f64, my: f64) {
+    let ny = f.ny;
+    for j in 0..ny + 2 {
+        if j < ny {
+            f.red_from_zero(b, x, j);
+        }
+        if (1..=ny).contains(&j) {
+            f.relax_row(b, x, 1, j - 1);
+        }
+        if j >= 2 {
+            restrict_red_row(f, x, j - 2, c, mx, my);
+        }
+    }
+}
+
+/// Residual of the red cells of fine row `jf` after the pre-smoothing, restricted (`P^T`) to
+/// `c.b`.
+#[inline]
+fn restrict_red_row(f: &Level, x: &[C64], jf: usize, c: &mut Level, mx: f64, my: f64) {
+    let (nxf, nxc, nyc) = (f.nx, c.nx, c.ny);
+    let (j0, j1, sy) = parents(jf, nyc, my);
+    let (row0, row1) = (j0 * nxc, j1 * nxc);
+    let mut i_f = jf % 2;
+    while i_f < nxf {
+        let k = jf * nxf + i_f;
+        let r = f.neighbour_sum(x, i_f, jf, k);
+        if f.flags[k] & STANDARD != 0 {
+            let ic = i_f / 2;
+            let io = if i_f % 2 == 0 { ic - 1 } else { ic + 1 };
+            let (r9, r3, r1) = (0.5625 * r, 0.1875 * r, 0.0625 * r);
+            c.b[row0 + ic] += r9;
+            c.b[row0 + io] += r3;
+            c.b[row1 + ic] += r3;
+            c.b[row1 + io] += r1;
+        } else {
+            let (i0, i1, sx) = parents(i_f, nxc, mx);
+            let (wx, wy) = (f.wx[k], f.wy[k]);
+            let (ox, oy) = (sx * (1.0 - wx), sy * (1.0 - wy));
+            c.b[row0 + i0] += wx * wy * r;
+            c.b[row0 + i1] += ox * wy * r;
+            c.b[row1 + i0] += wx * oy * r;
+            c.b[row1 + i1] += ox * oy * r;
+        }
+        i_f += 2;
+    }
+}
+
+/// Coarse correction prolonged to the red cells, then post-smoothing black then red (the
+/// black half-sweep does not read the black values, so their correction is not needed).
+/// One pass over the rows: prolongation to row `j`, black row `j - 1`, red row `j - 2`.
+fn prolong_post_smooth(f: &Level, b: &[C64], x: &mut [C64], c: &Level, mx: f64, my: f64) {
+    let ny = f.ny;
+    for j in 0..ny + 2 {
+        if j < ny {
+            prolong_red_row(f, x, j, c, mx, my);
+        }
+        if (1..=ny).contains(&j) {
+            f.relax_row(b, x, 1, j - 1);
+        }
+        if j >= 2 {
+            f.relax_row(b, x, 0, j - 2);
+        }
+    }
+}
+
+/// `x += P x_coarse` on the red cells of fine row `jf` (operator-dependent weights, eq. M2).
+#[inline]
+fn prolong_red_row(f: &Level, x: &mut [C64], jf: usize, c: &Level, mx: f64, my: f64) {
+    let (nxf, nxc, nyc) = (f.nx, c.nx, c.ny);
+    let (j0, j1, sy) = parents(jf, nyc, my);
+    let (row0, row1) = (j0 * nxc, j1 * nxc);
+    let mut i_f = jf % 2;
+    while i_f < nxf {
+        let k = jf * nxf + i_f;
+        if f.flags[k] & STANDARD != 0 {
+            let ic = i_f / 2;
+            let io = if i_f % 2 == 0 { ic - 1 } else { ic + 1 };
+            x[k] += 0.5625 * c.x[row0 + ic]
+                + 0.1875 * (c.x[row0 + io] + c.x[row1 + ic])
+                + 0.0625 * c.x[row1 + io];
+        } else {
+            let (i0, i1, sx) = parents(i_f, nxc, mx);
+            let (wx, wy) = (f.wx[k], f.wy[k]);
+            let (ox, oy) = (sx * (1.0 - wx), sy * (1.0 - wy));
+            x[k] += wx * wy * c.x[row0 + i0]
+                + ox * wy * c.x[row0 + i1]
+                + wx * oy * c.x[row1 + i0]
+                + ox * oy * c.x[row1 + i1];
+        }
+        i_f += 2;
     }
 }
 
@@ -365,8 +644,21 @@ fn prolongation_weights(f: &mut Level, nxc: usize, nyc: usize) {
     for j in 0..ny {
         for i in 0..nx {
             let c = j * nx + i;
-            f.wx[c] = line_weight(i, nx, nxc, |k| f.ax[j * (nx + 1) + k]);
-            f.wy[c] = line_weight(j, ny, nyc, |k| f.ay[k * nx + i]);
+            let wx = line_weight(i, nx, nxc, |k| f.ax[j * (nx + 1) + k]);
+            let wy = line_weight(j, ny, nyc, |k| f.ay[k * nx + i]);
+            let quarter = C64::new(0.75, 0.0);
+            let inside = |f: usize, nc: usize| {
+                let ic = f / 2;
+                if f.is_multiple_of(2) {
+                    ic >= 1
+                } else {
+                    ic + 1 < nc
+                }
+            };
+            let standard = wx == quarter && wy == quarter && inside(i, nxc) && inside(j, nyc);
+            f.wx[c] = wx;
+            f.wy[c] = wy;
+            f.flags[c] = (f.flags[c] & !STANDARD) | if standard { STANDARD } else { 0 };
         }
     }
 }
@@ -385,63 +677,5 @@ fn parents(f: usize, nc: usize, mirror: f64) -> (usize, usize, f64) {
         (ic, ic, mirror)
     } else {
         (ic, other as usize, 1.0)
-    }
-}
-
-/// `x_fine += P x_coarse`, cell-centred bilinear.
-fn prolong_add(c: &Level, f: &mut Level, mirror_x: f64, mirror_y: f64) {
-    let (nxf, nyf, nxc, nyc) = (f.nx, f.ny, c.nx, c.ny);
-    for jf in 0..nyf {
-        let (j0, j1, sy) = parents(jf, nyc, mirror_y);
-        for i_f in 0..nxf {
-            let (i0, i1, sx) = parents(i_f, nxc, mirror_x);
-            let k = jf * nxf + i_f;
-            let (wx, wy) = (f.wx[k], f.wy[k]);
-            let (c00, c01, c10, c11) = (
-                c.x[j0 * nxc + i0],
-                c.x[j0 * nxc + i1],
-                c.x[j1 * nxc + i0],
-                c.x[j1 * nxc + i1],
-            );
-            // Real weights (uniform media, real permittivities) take the cheaper real path.
-            let v = if wx.im == 0.0 && wy.im == 0.0 {
-                let (wx, wy) = (wx.re, wy.re);
-                let (ox, oy) = (sx * (1.0 - wx), sy * (1.0 - wy));
-                (wx * wy) * c00 + (ox * wy) * c01 + (wx * oy) * c10 + (ox * oy) * c11
-            } else {
-                let (ox, oy) = (sx * (1.0 - wx), sy * (1.0 - wy));
-                wx * wy * c00 + ox * wy * c01 + wx * oy * c10 + ox * oy * c11
-            };
-            f.x[k] += v;
-        }
-    }
-}
-
-/// `b_coarse = P^T r_fine`.
-fn restrict(f: &Level, c: &mut Level, mirror_x: f64, mirror_y: f64) {
-    let (nxf, nyf, nxc, nyc) = (f.nx, f.ny, c.nx, c.ny);
-    c.b.iter_mut().for_each(|v| *v = ZERO);
-    for jf in 0..nyf {
-        let (j0, j1, sy) = parents(jf, nyc, mirror_y);
-        for i_f in 0..nxf {
-            let (i0, i1, sx) = parents(i_f, nxc, mirror_x);
-            let k = jf * nxf + i_f;
-            let r = f.r[k];
-            let (wx, wy) = (f.wx[k], f.wy[k]);
-            if wx.im == 0.0 && wy.im == 0.0 {
-                let (wx, wy) = (wx.re, wy.re);
-                let (ox, oy) = (sx * (1.0 - wx), sy * (1.0 - wy));
-                c.b[j0 * nxc + i0] += (wx * wy) * r;
-                c.b[j0 * nxc + i1] += (ox * wy) * r;
-                c.b[j1 * nxc + i0] += (wx * oy) * r;
-                c.b[j1 * nxc + i1] += (ox * oy) * r;
-            } else {
-                let (ox, oy) = (sx * (1.0 - wx), sy * (1.0 - wy));
-                c.b[j0 * nxc + i0] += wx * wy * r;
-                c.b[j0 * nxc + i1] += ox * wy * r;
-                c.b[j1 * nxc + i0] += wx * oy * r;
-                c.b[j1 * nxc + i1] += ox * oy * r;
-            }
-        }
     }
 }

@@ -435,7 +435,7 @@ fn restrict_red_row(f: &Level, x: &[C64], jf: usize, c: &mut Level, mx: f64, my:
         let r = f.neighbour_sum(x, i_f, jf, k);
         if f.flags[k] & STANDARD != 0 {
             let ic = i_f / 2;
-            let io = if i_f % 2 == 0 { ic - 1 } else { ic + 1 };
+            let io = if i_f.is_multiple_of(2) { ic - 1 } else { ic + 1 };
             let (r9, r3, r1) = (0.5625 * r, 0.1875 * r, 0.0625 * r);
             c.b[row0 + ic] += r9;
             c.b[row0 + io] += r3;
@@ -483,7 +483,7 @@ fn prolong_red_row(f: &Level, x: &mut [C64], jf: usize, c: &Level, mx: f64, my: 
         let k = jf * nxf + i_f;
         if f.flags[k] & STANDARD != 0 {
             let ic = i_f / 2;
-            let io = if i_f % 2 == 0 { ic - 1 } else { ic + 1 };
+            let io = if i_f.is_multiple_of(2) { ic - 1 } else { ic + 1 };
             x[k] += 0.5625 * c.x[row0 + ic]
                 + 0.1875 * (c.x[row0 + io] + c.x[row1 + ic])
                 + 0.0625 * c.x[row1 + io];

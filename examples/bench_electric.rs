@@ -6,9 +6,10 @@
 //! back; wall clock), which filters out most of the interference of other processes on a shared
 //! machine.
 //!
-//! A second table splits the cost: the first solve of a fresh solver, the assembly of the fine
-//! operator, the multigrid hierarchy set-up, one V-cycle, one vector update and one inner
-//! product, each in work units.
+//! A second table splits the cost: the first solve of a fresh solver, a full set-up (assembly of
+//! the fine operator on every face, whole multigrid hierarchy), the incremental set-up of a warm
+//! re-solve (faces and coarse operators near the old and new positions only), one V-cycle, one
+//! vector update and one inner product, each in work units.
 //!
 //! Run with `cargo run --release --example bench_electric`.
 
@@ -47,8 +48,8 @@ fn main() {
         }),
     ];
     let mut split = Vec::new();
-    println!("| cells | particles | operator (ms) | cold iterations | cold WU | warm iterations | warm WU |");
-    println!("|---|---|---|---|---|---|---|");
+    println!("| cells | particles | operator (ms) | cold iterations | cold WU | cold WU, full set-up | warm iterations | warm WU |");
+    println!("|---|---|---|---|---|---|---|---|");
     // ACDEP_BENCH_SIZES="256,512" restricts the grid sizes (default 256, 512, 1024).
     let sizes: Vec<usize> = std::env::var("ACDEP_BENCH_SIZES")
         .ok()
@@ -70,8 +71,10 @@ fn main() {
             // re-solve back to back, so a burst of load hits all three alike; the minimum of
             // each over the repetitions is reported.
             let (mut op, mut cold_t, mut warm_t) = (f64::INFINITY, f64::INFINITY, f64::INFINITY);
-            // Cost split: assembly, hierarchy, V-cycle, vector update, inner product.
+            // Cost split: full set-up (assembly and hierarchy), the incremental set-up of a warm
+            // re-solve, V-cycle, vector update, inner product.
             let mut parts = [f64::INFINITY; 5];
+            let mut cold_full_t = f64::INFINITY;
             let (mut cold, mut warm) = (SolveStats::default(), SolveStats::default());
             for _ in 0..REPEATS {
                 let t0 = now(clock);
@@ -90,10 +93,17 @@ fn main() {
                     .solve(&moved, &ratios, 1e-8, 200)
                     .expect("warm solve");
                 warm_t = warm_t.min(now(clock) - t0);
+                solver.reset();
+                solver.bench_invalidate();
                 let t0 = now(clock);
-                solver.bench_assembly(&moved, &ratios);
+                solver
+                    .solve(&start, &ratios, 1e-8, 200)
+                    .expect("cold solve");
+                cold_full_t = cold_full_t.min(now(clock) - t0);
+                let t0 = now(clock);
+                solver.bench_full_setup(&moved, &ratios);
                 let t1 = now(clock);
-                solver.bench_hierarchy();
+                solver.bench_setup(&start, &ratios);
                 let t2 = now(clock);
                 let inner = (reps / 4).max(2);
                 for _ in 0..inner {
@@ -131,10 +141,11 @@ fn main() {
                 parts[4] / op
             ));
             println!(
-                "| {n}^2 | {label} | {:.3} | {} | {:.0} | {} | {:.0} |",
+                "| {n}^2 | {label} | {:.3} | {} | {:.0} | {:.0} | {} | {:.0} |",
                 op * 1e3,
                 cold.iterations,
                 cold_t / op,
+                cold_full_t / op,
                 warm.iterations,
                 warm_t / op
             );
@@ -142,10 +153,10 @@ fn main() {
     }
     println!();
     println!(
-        "Cost split in WU (min over the repetitions; first solve = fresh solver, full set-up):"
+        "Cost split in WU (min over the repetitions; first solve = fresh solver; set-up = assembly, hierarchy, right-hand side):"
     );
     println!();
-    println!("| cells | particles | first solve | assembly | hierarchy | V-cycle | vector update | inner product |");
+    println!("| cells | particles | first solve | full set-up | warm set-up | V-cycle | vector update | inner product |");
     println!("|---|---|---|---|---|---|---|---|");
     for row in split {
         println!("{row}");

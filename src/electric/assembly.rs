@@ -54,6 +54,73 @@ pub struct LinkCorrection {
     pub len: u32,
 }
 
+/// A rectangle of cells `i0..=i1` x `j0..=j1` (inclusive bounds).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct CellRegion {
+    /// First column.
+    pub i0: usize,
+    /// Last column.
+    pub i1: usize,
+    /// First row.
+    pub j0: usize,
+    /// Last row.
+    pub j1: usize,
+}
+
+impl CellRegion {
+    /// Every cell of an `nx x ny` grid.
+    pub fn all(nx: usize, ny: usize) -> Self {
+        CellRegion {
+            i0: 0,
+            i1: nx - 1,
+            j0: 0,
+            j1: ny - 1,
+        }
+    }
+
+    /// The smallest rectangle holding both (either may be absent).
+    pub fn union(a: Option<Self>, b: Option<Self>) -> Option<Self> {
+        match (a, b) {
+            (Some(a), Some(b)) => Some(CellRegion {
+                i0: a.i0.min(b.i0),
+                i1: a.i1.max(b.i1),
+                j0: a.j0.min(b.j0),
+                j1: a.j1.max(b.j1),
+            }),
+            (a, None) => a,
+            (None, b) => b,
+        }
+    }
+
+    /// Grown by `m` cells on every side, clipped to an `nx x ny` grid.
+    pub fn grown(self, m: usize, nx: usize, ny: usize) -> Self {
+        CellRegion {
+            i0: self.i0.saturating_sub(m),
+            i1: (self.i1 + m).min(nx - 1),
+            j0: self.j0.saturating_sub(m),
+            j1: (self.j1 + m).min(ny - 1),
+        }
+    }
+}
+
+/// Cells around the particles whose faces can differ from the particle-free operator: the
+/// bounding boxes of the particles (cells and grid corners) grown by [`REGION_MARGIN`].
+fn particle_region(g: &Grid, particles: &[Circle]) -> Option<CellRegion> {
+    let mut region = None;
+    for c in particles {
+        let (i0, j0) = g.cell_of(c.center - Vector2::new(c.radius, c.radius));
+        let (i1, j1) = g.cell_of(c.center + Vector2::new(c.radius, c.radius));
+        let r = CellRegion { i0, i1, j0, j1 }.grown(REGION_MARGIN, g.nx, g.ny);
+        region = CellRegion::union(region, Some(r));
+    }
+    region
+}
+
+/// Margin (cells) around a particle's bounding box: a face differs from the particle-free value
+/// only if one of its two cells or its two corners lies in a particle, i.e. within one cell of
+/// the box; one more cell of slack.
+const REGION_MARGIN: usize = 2;
+
 /// The discretised operator on the fine grid: 5-point symmetric part plus corrections.
 ///
 /// `(A phi)_P = sum_Q beta_PQ (phi_P - phi_Q) + beta_wall phi_P - corrections = b_P`.
@@ -76,6 +143,10 @@ pub struct Discretisation {
     pub corr_entries: Vec<(u32, C64)>,
     /// Permittivity of each medium (fluid first), nondimensional.
     permittivity: Vec<C64>,
+    /// Scheme and wall types of the last assembly (`None` before the first one).
+    assembled: Option<(Scheme, bool, bool)>,
+    /// [`particle_region`] of the last assembly: outside it the operator is particle-free.
+    region: Option<CellRegion>,
 }
 
 impl Discretisation {
@@ -91,7 +162,14 @@ impl Discretisation {
             corrections: Vec::with_capacity(64 * (nx + ny)),
             corr_entries: Vec::with_capacity(64 * 9 * (nx + ny)),
             permittivity: Vec::with_capacity(16),
+            assembled: None,
+            region: None,
         }
+    }
+
+    /// Forgets the last assembly: the next one rebuilds every face.
+    pub fn invalidate(&mut self) {
+        self.assembled = None;
     }
 
     /// Permittivity of the medium of cell `c`.
@@ -103,6 +181,12 @@ impl Discretisation {
     /// Builds the operator for `particles` with permittivity ratios `ratios` (fluid = 1).
     /// `wall_x`/`wall_y`: whether the walls `x = +-W/2` / `y = +-H/2` are Dirichlet (coefficient
     /// `2 eps` of the half cell, eq. E5) or insulating (0).
+    ///
+    /// Returns the cells whose faces may have changed since the last assembly (`None`: none).
+    /// Only the faces touching the union of the old and new particle regions are recomputed (the
+    /// whole grid on the first call or when the scheme or wall types change); everything outside
+    /// is the particle-free operator either way, and the faces are visited in the same order as
+    /// a full pass, so the result (corrections included) is bit-identical to a full rebuild.
     pub fn assemble(
         &mut self,
         particles: &[Circle],
@@ -110,14 +194,31 @@ impl Discretisation {
         scheme: Scheme,
         dirichlet_x: bool,
         dirichlet_y: bool,
-    ) {
+    ) -> Option<CellRegion> {
         let g = self.grid;
         let (nx, ny) = (g.nx, g.ny);
         self.permittivity.clear();
         self.permittivity.push(C64::new(1.0, 0.0));
         self.permittivity.extend_from_slice(ratios);
-        // Media: rasterise each particle over its bounding box (cell centres strictly inside).
-        self.medium.iter_mut().for_each(|m| *m = 0);
+        let config = (scheme, dirichlet_x, dirichlet_y);
+        let new_region = particle_region(&g, particles);
+        let region = if self.assembled == Some(config) {
+            CellRegion::union(self.region, new_region)
+        } else {
+            Some(CellRegion::all(nx, ny))
+        };
+        self.assembled = Some(config);
+        self.region = new_region;
+        self.corrections.clear();
+        self.corr_entries.clear();
+        let Some(u) = region else {
+            return None;
+        };
+        // Media: reset the region, then rasterise each particle over its bounding box (cell
+        // centres strictly inside).
+        for j in u.j0..=u.j1 {
+            self.medium[j * nx + u.i0..=j * nx + u.i1].fill(0);
+        }
         for (k, c) in particles.iter().enumerate() {
             let (i0, j0) = g.cell_of(c.center - Vector2::new(c.radius, c.radius));
             let (i1, j1) = g.cell_of(c.center + Vector2::new(c.radius, c.radius));
@@ -129,7 +230,9 @@ impl Discretisation {
                 }
             }
         }
-        self.corner_medium.iter_mut().for_each(|m| *m = 0);
+        for j in u.j0..=u.j1 + 1 {
+            self.corner_medium[j * (nx + 1) + u.i0..=j * (nx + 1) + u.i1 + 1].fill(0);
+        }
         for (k, c) in particles.iter().enumerate() {
             let (i0, j0) = g.cell_of(c.center - Vector2::new(c.radius, c.radius));
             let (i1, j1) = g.cell_of(c.center + Vector2::new(c.radius, c.radius));
@@ -141,11 +244,9 @@ impl Discretisation {
                 }
             }
         }
-        self.corrections.clear();
-        self.corr_entries.clear();
-        // Vertical faces.
-        for j in 0..ny {
-            for i in 0..=nx {
+        // Vertical faces touching the region.
+        for j in u.j0..=u.j1 {
+            for i in u.i0..=u.i1 + 1 {
                 let f = j * (nx + 1) + i;
                 self.ax[f] = if i == 0 || i == nx {
                     let c = g.index(if i == 0 { 0 } else { nx - 1 }, j);
@@ -168,9 +269,9 @@ impl Discretisation {
                 };
             }
         }
-        // Horizontal faces.
-        for j in 0..=ny {
-            for i in 0..nx {
+        // Horizontal faces touching the region.
+        for j in u.j0..=u.j1 + 1 {
+            for i in u.i0..=u.i1 {
                 let f = j * nx + i;
                 self.ay[f] = if j == 0 || j == ny {
                     let c = g.index(i, if j == 0 { 0 } else { ny - 1 });
@@ -193,6 +294,7 @@ impl Discretisation {
                 };
             }
         }
+        region
     }
 
     /// Face coefficient of the link `p -> q` (eq. E3), pushing its tangential correction (eq. E4).

@@ -12,7 +12,7 @@
 //! restriction its transpose, smoothing red-black Gauss-Seidel, reversed after the coarse
 //! correction: the V-cycle is a complex *symmetric* linear operator, as COCG requires.
 
-use super::assembly::C64;
+use super::assembly::{CellRegion, C64};
 
 const ZERO: C64 = C64 { re: 0.0, im: 0.0 };
 
@@ -60,12 +60,12 @@ impl Level {
         }
     }
 
-    /// Inverse diagonal and [`UNIT`] flag of every cell.
-    fn update_diagonal(&mut self) {
+    /// Inverse diagonal and [`UNIT`] flag of the cells of `r`.
+    fn update_diagonal(&mut self, r: CellRegion) {
         let (nx, ny) = (self.nx, self.ny);
         let one = C64::new(1.0, 0.0);
-        for j in 0..ny {
-            for i in 0..nx {
+        for j in r.j0..=r.j1 {
+            for i in r.i0..=r.i1 {
                 let c = j * nx + i;
                 let (aw, ae, as_, an) = (
                     self.ax[j * (nx + 1) + i],
@@ -229,9 +229,13 @@ impl CoarseLu {
                 }
             }
         }
+        // Band structure: below the diagonal only the `nx` rows after `k` can hold a nonzero in
+        // column `k` (pivot rows included), and a pivot row reaches at most `2 nx` columns
+        // beyond the diagonal; the loops skip only entries that are exactly zero.
         for k in 0..n {
+            let (rows, cols) = ((k + nx + 1).min(n), (k + 2 * nx + 1).min(n));
             let mut p = k;
-            for r in k + 1..n {
+            for r in k + 1..rows {
                 if a[r * n + k].norm_sqr() > a[p * n + k].norm_sqr() {
                     p = r;
                 }
@@ -247,11 +251,11 @@ impl CoarseLu {
                 continue;
             }
             let inv = C64::new(1.0, 0.0) / d;
-            for r in k + 1..n {
+            for r in k + 1..rows {
                 let f = a[r * n + k] * inv;
                 a[r * n + k] = f;
                 if f != ZERO {
-                    for col in k + 1..n {
+                    for col in k + 1..cols {
                         let u = a[k * n + col];
                         a[r * n + col] -= f * u;
                     }
@@ -329,14 +333,48 @@ impl Multigrid {
 
     /// Sets the fine operator and builds the coarse ones (eq. M1).
     pub fn set_operator(&mut self, ax: &[C64], ay: &[C64]) {
-        self.levels[0].ax.copy_from_slice(ax);
-        self.levels[0].ay.copy_from_slice(ay);
-        self.levels[0].update_diagonal();
+        let (nx, ny) = (self.levels[0].nx, self.levels[0].ny);
+        self.set_operator_region(ax, ay, Some(CellRegion::all(nx, ny)));
+    }
+
+    /// Like [`set_operator`](Self::set_operator) when only the faces touching the cells of
+    /// `changed` differ from the operator of the last call (`None`: no face changed): only the
+    /// coarse faces, diagonals and weights that depend on them are recomputed, level by level
+    /// (a coarse face depends on the fine faces within one coarse cell of it, a weight on the
+    /// faces within two cells along its line), with the same arithmetic as a full rebuild, so
+    /// the hierarchy is bit-identical to it.
+    pub fn set_operator_region(&mut self, ax: &[C64], ay: &[C64], changed: Option<CellRegion>) {
+        let Some(mut u) = changed else {
+            return;
+        };
+        {
+            let f = &mut self.levels[0];
+            let nx = f.nx;
+            for j in u.j0..=u.j1 {
+                let row = j * (nx + 1);
+                f.ax[row + u.i0..=row + u.i1 + 1].copy_from_slice(&ax[row + u.i0..=row + u.i1 + 1]);
+            }
+            for j in u.j0..=u.j1 + 1 {
+                let row = j * nx;
+                f.ay[row + u.i0..=row + u.i1].copy_from_slice(&ay[row + u.i0..=row + u.i1]);
+            }
+            let (nx, ny) = (f.nx, f.ny);
+            f.update_diagonal(u.grown(1, nx, ny));
+        }
         for l in 1..self.levels.len() {
             let (fine, coarse) = self.levels.split_at_mut(l);
-            coarsen(&fine[l - 1], &mut coarse[0]);
-            prolongation_weights(&mut fine[l - 1], coarse[0].nx, coarse[0].ny);
-            coarse[0].update_diagonal();
+            let (f, c) = (&mut fine[l - 1], &mut coarse[0]);
+            let (nxc, nyc) = (c.nx, c.ny);
+            prolongation_weights(f, nxc, nyc, u.grown(3, f.nx, f.ny));
+            u = CellRegion {
+                i0: u.i0 / 2,
+                i1: u.i1 / 2,
+                j0: u.j0 / 2,
+                j1: u.j1 / 2,
+            }
+            .grown(2, nxc, nyc);
+            coarsen(f, c, u);
+            c.update_diagonal(u.grown(1, nxc, nyc));
         }
         if let Some(lu) = &mut self.direct {
             lu.factor(self.levels.last().expect("at least one level"));
@@ -435,7 +473,11 @@ fn restrict_red_row(f: &Level, x: &[C64], jf: usize, c: &mut Level, mx: f64, my:
         let r = f.neighbour_sum(x, i_f, jf, k);
         if f.flags[k] & STANDARD != 0 {
             let ic = i_f / 2;
-            let io = if i_f.is_multiple_of(2) { ic - 1 } else { ic + 1 };
+            let io = if i_f.is_multiple_of(2) {
+                ic - 1
+            } else {
+                ic + 1
+            };
             let (r9, r3, r1) = (0.5625 * r, 0.1875 * r, 0.0625 * r);
             c.b[row0 + ic] += r9;
             c.b[row0 + io] += r3;
@@ -483,7 +525,11 @@ fn prolong_red_row(f: &Level, x: &mut [C64], jf: usize, c: &Level, mx: f64, my: 
         let k = jf * nxf + i_f;
         if f.flags[k] & STANDARD != 0 {
             let ic = i_f / 2;
-            let io = if i_f.is_multiple_of(2) { ic - 1 } else { ic + 1 };
+            let io = if i_f.is_multiple_of(2) {
+                ic - 1
+            } else {
+                ic + 1
+            };
             x[k] += 0.5625 * c.x[row0 + ic]
                 + 0.1875 * (c.x[row0 + io] + c.x[row1 + ic])
                 + 0.0625 * c.x[row1 + io];
@@ -500,15 +546,15 @@ fn prolong_red_row(f: &Level, x: &mut [C64], jf: usize, c: &Level, mx: f64, my: 
     }
 }
 
-/// Coarse face coefficients from fine ones (eq. M1).
-fn coarsen(f: &Level, c: &mut Level) {
+/// Coarse face coefficients from fine ones (eq. M1), for the faces touching the cells of `r`.
+fn coarsen(f: &Level, c: &mut Level, r: CellRegion) {
     let (nxf, nyf) = (f.nx, f.ny);
     let (nxc, nyc) = (c.nx, c.ny);
     // Number of fine cells in coarse column I / row J.
     let wide = |i: usize, n: usize| 2 * i + 1 < n;
     // Vertical coarse faces: coarse line I at fine line 2I (or nxf for the right wall).
-    for jc in 0..nyc {
-        for ic in 0..=nxc {
+    for jc in r.j0..=r.j1 {
+        for ic in r.i0..=r.i1 + 1 {
             let mut g = ZERO;
             for jf in [2 * jc, 2 * jc + 1] {
                 if jf >= nyf {
@@ -540,8 +586,8 @@ fn coarsen(f: &Level, c: &mut Level) {
         }
     }
     // Horizontal coarse faces.
-    for jc in 0..=nyc {
-        for ic in 0..nxc {
+    for jc in r.j0..=r.j1 + 1 {
+        for ic in r.i0..=r.i1 {
             let mut g = ZERO;
             for i_f in [2 * ic, 2 * ic + 1] {
                 if i_f >= nxf {
@@ -639,10 +685,11 @@ fn other_only(r2: C64, own: C64) -> C64 {
     r2 / (r2 + own)
 }
 
-fn prolongation_weights(f: &mut Level, nxc: usize, nyc: usize) {
+/// Prolongation weights (eq. M2) and [`STANDARD`] flags of the cells of `r`.
+fn prolongation_weights(f: &mut Level, nxc: usize, nyc: usize, r: CellRegion) {
     let (nx, ny) = (f.nx, f.ny);
-    for j in 0..ny {
-        for i in 0..nx {
+    for j in r.j0..=r.j1 {
+        for i in r.i0..=r.i1 {
             let c = j * nx + i;
             let wx = line_weight(i, nx, nxc, |k| f.ax[j * (nx + 1) + k]);
             let wy = line_weight(j, ny, nyc, |k| f.ay[k * nx + i]);

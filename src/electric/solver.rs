@@ -215,12 +215,23 @@ impl ElectricSolver {
             ElectricBoundary::ElectrodeBox => (false, true),
             ElectricBoundary::Dirichlet(_) => (true, true),
         };
-        self.disc.assemble(particles, ratios, self.scheme, dx, dy);
-        self.mg.set_operator(&self.disc.ax, &self.disc.ay);
-        // b = sum over Dirichlet wall faces of a_wall phi_wall (eq. E5).
+        // Only the faces near the old and new particle positions are rebuilt, on the fine grid
+        // and on every coarse level (bit-identical to a full rebuild, tests/electric_incremental.rs).
+        let changed = self.disc.assemble(particles, ratios, self.scheme, dx, dy);
+        self.mg
+            .set_operator_region(&self.disc.ax, &self.disc.ay, changed);
+        // b = sum over Dirichlet wall faces of a_wall phi_wall (eq. E5): nonzero only in the
+        // cells next to the walls.
         let g = self.grid;
         let (nx, ny) = (g.nx, g.ny);
-        self.rhs.iter_mut().for_each(|v| *v = ZERO);
+        for j in 0..ny {
+            self.rhs[g.index(0, j)] = ZERO;
+            self.rhs[g.index(nx - 1, j)] = ZERO;
+        }
+        for i in 0..nx {
+            self.rhs[g.index(i, 0)] = ZERO;
+            self.rhs[g.index(i, ny - 1)] = ZERO;
+        }
         for j in 0..ny {
             self.rhs[g.index(0, j)] += self.disc.ax[j * (nx + 1)] * self.wall_x[j];
             self.rhs[g.index(nx - 1, j)] += self.disc.ax[j * (nx + 1) + nx] * self.wall_x[ny + j];
@@ -301,11 +312,13 @@ impl ElectricSolver {
                 break;
             }
             let alpha = rho / pq;
+            let mut rr = 0.0;
             for k in 0..self.phi.len() {
                 self.phi[k] += alpha * p[k];
                 r[k] -= alpha * q[k];
+                rr += r[k].norm_sqr();
             }
-            res = norm(r) / b_norm;
+            res = rr.sqrt() / b_norm;
             if res <= tol {
                 break;
             }
@@ -335,15 +348,18 @@ impl ElectricSolver {
             };
         }
         let [r, r_hat, p, v, p_hat, s_hat, t, _] = &mut self.work;
+        let phi = &mut self.phi;
         r_hat.copy_from_slice(r);
         p.iter_mut().for_each(|x| *x = ZERO);
         v.iter_mut().for_each(|x| *x = ZERO);
         let one = C64::new(1.0, 0.0);
         let (mut rho, mut alpha, mut omega) = (one, one, one);
+        // The vector updates are fused with the inner products that follow them (one pass
+        // each): the arithmetic is that of separate passes, in the same order.
+        let mut rho_new = dot_c(r_hat, r);
         let mut it = 0;
         while it < max_it {
             it += 1;
-            let rho_new = dot_c(r_hat, r);
             if rho_new.norm() == 0.0 {
                 // Breakdown: restart with the current residual as shadow.
                 r_hat.copy_from_slice(r);
@@ -352,6 +368,7 @@ impl ElectricSolver {
                 omega = one;
                 p.iter_mut().for_each(|x| *x = ZERO);
                 v.iter_mut().for_each(|x| *x = ZERO);
+                rho_new = dot_c(r_hat, r);
                 continue;
             }
             let beta = (rho_new / rho) * (alpha / omega);
@@ -367,27 +384,33 @@ impl ElectricSolver {
             }
             alpha = rho / rv;
             // s overwrites r.
+            let mut rr = 0.0;
             for k in 0..r.len() {
                 r[k] -= alpha * v[k];
-                self.phi[k] += alpha * p_hat[k];
+                phi[k] += alpha * p_hat[k];
+                rr += r[k].norm_sqr();
             }
-            res = norm(r) / b_norm;
+            res = rr.sqrt() / b_norm;
             if res <= tol {
                 break;
             }
             self.mg.apply(r, s_hat);
             self.disc.apply(s_hat, t);
-            let tt = dot_c(t, t);
-            omega = if tt.norm() > 0.0 {
-                dot_c(t, r) / tt
-            } else {
-                ZERO
-            };
-            for k in 0..r.len() {
-                self.phi[k] += omega * s_hat[k];
-                r[k] -= omega * t[k];
+            let (mut tt, mut tr) = (0.0, ZERO);
+            for k in 0..t.len() {
+                tt += t[k].norm_sqr();
+                tr += t[k].conj() * r[k];
             }
-            res = norm(r) / b_norm;
+            omega = if tt > 0.0 { tr / tt } else { ZERO };
+            let (mut rr, mut hr) = (0.0, ZERO);
+            for k in 0..r.len() {
+                phi[k] += omega * s_hat[k];
+                r[k] -= omega * t[k];
+                rr += r[k].norm_sqr();
+                hr += r_hat[k].conj() * r[k];
+            }
+            rho_new = hr;
+            res = rr.sqrt() / b_norm;
             if res <= tol || omega.norm() == 0.0 {
                 break;
             }
@@ -410,21 +433,24 @@ impl ElectricSolver {
         self.residual_into(7);
     }
 
-    /// Benchmark hook: re-assembles the fine operator for `particles` (no hierarchy, no solve).
+    /// Benchmark hook: the set-up of a solve (incremental assembly and hierarchy, right-hand
+    /// side) for `particles`, without iterating.
     #[doc(hidden)]
-    pub fn bench_assembly(&mut self, particles: &[Circle], permittivity_ratio: &[C64]) {
-        let (dx, dy) = match self.boundary {
-            ElectricBoundary::ElectrodeBox => (false, true),
-            ElectricBoundary::Dirichlet(_) => (true, true),
-        };
-        self.disc
-            .assemble(particles, permittivity_ratio, self.scheme, dx, dy);
+    pub fn bench_setup(&mut self, particles: &[Circle], permittivity_ratio: &[C64]) {
+        self.assemble(particles, permittivity_ratio);
     }
 
-    /// Benchmark hook: rebuilds the multigrid hierarchy from the current fine operator.
+    /// Benchmark hook: the next solve rebuilds the operator and the hierarchy on every face.
     #[doc(hidden)]
-    pub fn bench_hierarchy(&mut self) {
-        self.mg.set_operator(&self.disc.ax, &self.disc.ay);
+    pub fn bench_invalidate(&mut self) {
+        self.disc.invalidate();
+    }
+
+    /// Benchmark hook: a full (not incremental) assembly and hierarchy set-up.
+    #[doc(hidden)]
+    pub fn bench_full_setup(&mut self, particles: &[Circle], permittivity_ratio: &[C64]) {
+        self.disc.invalidate();
+        self.assemble(particles, permittivity_ratio);
     }
 
     /// Benchmark hook: one preconditioner application (V-cycle) `work[1] = M work[0]`.

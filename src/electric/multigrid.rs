@@ -298,7 +298,16 @@ pub struct Multigrid {
     /// Sign of the mirrored ghost value beyond the x walls / y walls: -1 Dirichlet, +1 insulating.
     mirror_x: f64,
     mirror_y: f64,
+    /// Finest-level cells around each particle, swept again after the cycle by
+    /// [`apply_with_local_sweeps`](Multigrid::apply_with_local_sweeps).
+    local: Vec<CellRegion>,
 }
+
+/// Black-red Gauss-Seidel sweeps over the particle region after the V-cycle (non-symmetric
+/// variant of the preconditioner, used by BiCGStab). Measured (BiCGStab to 1e-8, two particles,
+/// 256^2 / 1024^2): conductivity ratio 1e4 10 / 14 -> 6 / 9 iterations, ratio 1e-4 8 / 9 -> 6 / 7,
+/// K = 0.5 unchanged at 5; one sweep gave 8 / 11, two 7 / 10 (1e4).
+const LOCAL_SWEEPS: usize = 3;
 
 /// Coarsening stops at a level of at most this many cells.
 const COARSEST_CELLS: usize = 64;
@@ -323,6 +332,7 @@ impl Multigrid {
             direct: (cells <= DIRECT_CELLS).then(|| CoarseLu::new(cells)),
             mirror_x: if dirichlet_x { -1.0 } else { 1.0 },
             mirror_y: if dirichlet_y { -1.0 } else { 1.0 },
+            local: Vec::with_capacity(8),
         }
     }
 
@@ -424,6 +434,47 @@ impl Multigrid {
                 let (mut x, b) = (std::mem::take(&mut f.x), std::mem::take(&mut f.b));
                 prolong_post_smooth(f, &b, &mut x, c, self.mirror_x, self.mirror_y);
                 (f.x, f.b) = (x, b);
+            }
+        }
+    }
+
+    /// Sets the finest-level cell boxes (one around each particle) that
+    /// [`apply_with_local_sweeps`](Self::apply_with_local_sweeps) sweeps again.
+    pub fn set_local_regions(&mut self, regions: &[CellRegion]) {
+        self.local.clear();
+        self.local.extend_from_slice(regions);
+    }
+
+    /// `z = M' r`: the V-cycle of [`apply`](Self::apply) followed by [`LOCAL_SWEEPS`]
+    /// black-red Gauss-Seidel sweeps on the finest level over the box of each particle. Where the
+    /// permittivity jumps by orders of magnitude the geometric coarse grids represent a particle
+    /// only roughly once their cells approach its size; the extra sweeps, over a few per cent
+    /// of the cells, remove most of the error that this leaves next to and inside the particle.
+    /// Not symmetric (for BiCGStab, not COCG).
+    pub fn apply_with_local_sweeps(&mut self, r: &[C64], z: &mut [C64]) {
+        self.apply(r, z);
+        let f = &self.levels[0];
+        for u in &self.local {
+            Self::sweep_box(f, *u, r, z);
+        }
+    }
+
+    fn sweep_box(f: &Level, u: CellRegion, r: &[C64], z: &mut [C64]) {
+        for _ in 0..LOCAL_SWEEPS {
+            for color in [1, 0] {
+                for j in u.j0..=u.j1 {
+                    let mut i = u.i0 + (u.i0 + j + color) % 2;
+                    while i <= u.i1 {
+                        let c = j * f.nx + i;
+                        let s = r[c] + f.neighbour_sum(z, i, j, c);
+                        z[c] = if f.flags[c] & UNIT != 0 {
+                            0.25 * s
+                        } else {
+                            s * f.inv_diag[c]
+                        };
+                        i += 2;
+                    }
+                }
             }
         }
     }

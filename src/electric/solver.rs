@@ -1,7 +1,7 @@
 //! [`ElectricSolver`]: the complex potential on a fixed grid for moving particles, with every
 //! workspace allocated once (docs/electric.md).
 
-use super::assembly::{Discretisation, Scheme, C64};
+use super::assembly::{CellRegion, Discretisation, Scheme, C64};
 use super::multigrid::Multigrid;
 use super::stress::{self, DepLoad, StressWindow};
 use crate::error::{Error, Result};
@@ -12,6 +12,9 @@ use nalgebra::Vector2;
 use std::sync::Arc;
 
 const ZERO: C64 = C64 { re: 0.0, im: 0.0 };
+
+/// Cells around a particle's bounding box included in the local sweeps of the preconditioner.
+const LOCAL_MARGIN: usize = 2;
 
 /// A potential prescribed on the outer boundary, as a function of the boundary point (nondim).
 pub type BoundaryPotential = Arc<dyn Fn(Vector2<f64>) -> C64 + Send + Sync>;
@@ -59,6 +62,8 @@ pub struct ElectricSolver {
     window: StressWindow,
     disc: Discretisation,
     mg: Multigrid,
+    /// Cell box of each particle, grown by [`LOCAL_MARGIN`] (local sweeps of the preconditioner).
+    boxes: Vec<CellRegion>,
     /// Wall values of the Dirichlet faces: x walls (left then right, `ny` each), y walls
     /// (bottom then top, `nx` each).
     wall_x: Vec<C64>,
@@ -123,6 +128,7 @@ impl ElectricSolver {
             window: StressWindow::default(),
             disc: Discretisation::new(grid),
             mg: Multigrid::new(grid.nx, grid.ny, dx, dy),
+            boxes: Vec::with_capacity(8),
             wall_x,
             wall_y,
             rhs: vec![ZERO; n],
@@ -215,14 +221,22 @@ impl ElectricSolver {
             ElectricBoundary::ElectrodeBox => (false, true),
             ElectricBoundary::Dirichlet(_) => (true, true),
         };
+        let g = self.grid;
         // Only the faces near the old and new particle positions are rebuilt, on the fine grid
         // and on every coarse level (bit-identical to a full rebuild, tests/electric_incremental.rs).
         let changed = self.disc.assemble(particles, ratios, self.scheme, dx, dy);
         self.mg
             .set_operator_region(&self.disc.ax, &self.disc.ay, changed);
+        self.boxes.clear();
+        for c in particles {
+            let (i0, j0) = g.cell_of(c.center - Vector2::new(c.radius, c.radius));
+            let (i1, j1) = g.cell_of(c.center + Vector2::new(c.radius, c.radius));
+            self.boxes
+                .push(CellRegion { i0, i1, j0, j1 }.grown(LOCAL_MARGIN, g.nx, g.ny));
+        }
+        self.mg.set_local_regions(&self.boxes);
         // b = sum over Dirichlet wall faces of a_wall phi_wall (eq. E5): nonzero only in the
         // cells next to the walls.
-        let g = self.grid;
         let (nx, ny) = (g.nx, g.ny);
         for j in 0..ny {
             self.rhs[g.index(0, j)] = ZERO;
@@ -376,7 +390,7 @@ impl ElectricSolver {
             for k in 0..p.len() {
                 p[k] = r[k] + beta * (p[k] - omega * v[k]);
             }
-            self.mg.apply(p, p_hat);
+            self.mg.apply_with_local_sweeps(p, p_hat);
             self.disc.apply(p_hat, v);
             let rv = dot_c(r_hat, v);
             if rv.norm() == 0.0 {
@@ -394,7 +408,7 @@ impl ElectricSolver {
             if res <= tol {
                 break;
             }
-            self.mg.apply(r, s_hat);
+            self.mg.apply_with_local_sweeps(r, s_hat);
             self.disc.apply(s_hat, t);
             let (mut tt, mut tr) = (0.0, ZERO);
             for k in 0..t.len() {

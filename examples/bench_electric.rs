@@ -1,12 +1,17 @@
 //! Electric solver benchmark (issue 2, item 5): cold solve to a relative residual of 1e-8 and a
 //! warm re-solve after the particles move by 1% of a radius, for 256^2, 512^2 and 1024^2 cells,
 //! in work units: solve time (operator assembly, multigrid set-up and iterations) divided by the
-//! time of one application of the discrete operator, both measured in this run. Each time is the
-//! minimum over several interleaved repetitions (operator, cold solve, warm re-solve back to
-//! back; wall clock), which filters out most of the interference of other processes on a shared
-//! machine.
+//! time of one application of the discrete operator, both measured in this run. Times are wall
+//! clock, the minimum over interleaved repetitions (every repetition times each quantity once,
+//! back to back; the operator as the mean of a short batch), which filters out preemption by
+//! other processes on a shared machine. (The thread's CPU time from `/proc/thread-self/schedstat`
+//! advances in 4 ms scheduler ticks here, too coarse for single solves.) A cold solve is `reset` (zero start) and `solve` on a reused
+//! solver, whose set-up is incremental (particles at the same place: faces near them rebuilt);
+//! "full set-up" also forces the rebuild of every face and of the whole hierarchy (what the first
+//! solve of a fresh solver does). The warm batch alternates the two positions, so every call is a
+//! re-solve after a move of 1% of a radius.
 //!
-//! A second table splits the cost: the first solve of a fresh solver, a full set-up (assembly of
+//! A second table splits the cost: a full set-up (assembly of
 //! the fine operator on every face, whole multigrid hierarchy), the incremental set-up of a warm
 //! re-solve (faces and coarse operators near the old and new positions only), one V-cycle, one
 //! vector update and one inner product, each in work units.
@@ -16,7 +21,6 @@
 use acdep::electric::{ElectricBoundary, ElectricSolver};
 use acdep::geometry::Circle;
 use acdep::grid::Grid;
-use acdep::SolveStats;
 use nalgebra::{Complex, Vector2};
 use std::time::Instant;
 
@@ -29,11 +33,22 @@ fn pair(shift: f64) -> [Circle; 2] {
     [Circle::new(-u + s, 1.0), Circle::new(u - s, 1.0)]
 }
 
+/// Repetitions: at least this many, and more until a case has taken [`CASE_SECONDS`].
 const REPEATS: usize = 5;
+const CASE_SECONDS: f64 = 4.0;
 
 /// Wall-clock seconds since `clock`.
 fn now(clock: Instant) -> f64 {
     clock.elapsed().as_secs_f64()
+}
+
+/// Wall time of one `f(call)` (the mean over `calls` calls).
+fn batch(clock: Instant, calls: usize, mut f: impl FnMut(usize)) -> f64 {
+    let t0 = now(clock);
+    for k in 0..calls {
+        f(k);
+    }
+    (now(clock) - t0) / calls as f64
 }
 
 fn main() {
@@ -60,104 +75,85 @@ fn main() {
             let grid = Grid::centered(n, n, 20.0, 20.0);
             let mut solver = ElectricSolver::new(grid, ElectricBoundary::ElectrodeBox);
             let ratios = [ratio; 2];
-            let (start, moved) = (pair(0.0), pair(0.01));
-            let t0 = now(clock);
-            solver
-                .solve(&start, &ratios, 1e-8, 200)
-                .expect("first solve");
-            let first_t = now(clock) - t0;
-            let reps = (8_000_000 / (n * n)).max(4);
-            // Interleaved: every repetition times the operator, a cold solve and a warm
-            // re-solve back to back, so a burst of load hits all three alike; the minimum of
-            // each over the repetitions is reported.
-            let (mut op, mut cold_t, mut warm_t) = (f64::INFINITY, f64::INFINITY, f64::INFINITY);
-            // Cost split: full set-up (assembly and hierarchy), the incremental set-up of a warm
-            // re-solve, V-cycle, vector update, inner product.
-            let mut parts = [f64::INFINITY; 5];
-            let mut cold_full_t = f64::INFINITY;
-            let (mut cold, mut warm) = (SolveStats::default(), SolveStats::default());
-            for _ in 0..REPEATS {
-                let t0 = now(clock);
-                for _ in 0..reps {
-                    solver.apply_operator_once();
-                }
-                op = op.min((now(clock) - t0) / reps as f64);
+            let positions = [pair(0.0), pair(0.01)];
+            let (start, moved) = (&positions[0], &positions[1]);
+            let cold = {
                 solver.reset();
-                let t0 = now(clock);
-                cold = solver
-                    .solve(&start, &ratios, 1e-8, 200)
-                    .expect("cold solve");
-                cold_t = cold_t.min(now(clock) - t0);
-                let t0 = now(clock);
-                warm = solver
-                    .solve(&moved, &ratios, 1e-8, 200)
-                    .expect("warm solve");
-                warm_t = warm_t.min(now(clock) - t0);
-                solver.reset();
-                solver.bench_invalidate();
-                let t0 = now(clock);
-                solver
-                    .solve(&start, &ratios, 1e-8, 200)
-                    .expect("cold solve");
-                cold_full_t = cold_full_t.min(now(clock) - t0);
-                let t0 = now(clock);
-                solver.bench_full_setup(&moved, &ratios);
-                let t1 = now(clock);
-                solver.bench_setup(&start, &ratios);
-                let t2 = now(clock);
-                let inner = (reps / 4).max(2);
-                for _ in 0..inner {
-                    solver.bench_vcycle();
-                }
-                let t3 = now(clock);
-                for _ in 0..reps {
-                    solver.bench_vector_pass();
-                }
-                let t4 = now(clock);
-                let mut acc = Complex::new(0.0, 0.0);
-                for _ in 0..reps {
-                    acc += solver.bench_dot();
-                }
-                let t5 = now(clock);
-                std::hint::black_box(acc);
-                let times = [
-                    t1 - t0,
-                    t2 - t1,
-                    (t3 - t2) / inner as f64,
-                    (t4 - t3) / reps as f64,
-                    (t5 - t4) / reps as f64,
+                solver.solve(start, &ratios, 1e-8, 200).expect("cold solve")
+            };
+            // Warm iterations: the larger of the two directions of the move.
+            let warm = {
+                let a = solver.solve(moved, &ratios, 1e-8, 200).expect("warm solve");
+                let b = solver.solve(start, &ratios, 1e-8, 200).expect("warm solve");
+                a.iterations.max(b.iterations)
+            };
+            // Interleaved: every repetition times all batches back to back, so a burst of load
+            // hits them alike; the minimum of each over the repetitions is reported.
+            // Times: operator, cold, cold with full set-up, warm, full set-up, warm set-up,
+            // V-cycle, vector update, inner product.
+            let mut t = [f64::INFINITY; 9];
+            // Operator, vector update and inner product: batches of about 2 ms.
+            let reps = (500_000 / (n * n)).max(1) * 4;
+            let case_start = now(clock);
+            let mut repeat = 0;
+            while repeat < REPEATS || now(clock) - case_start < CASE_SECONDS {
+                repeat += 1;
+                let m = [
+                    batch(clock, reps, |_| solver.apply_operator_once()),
+                    batch(clock, 1, |_| {
+                        solver.reset();
+                        solver.solve(start, &ratios, 1e-8, 200).expect("cold solve");
+                    }),
+                    batch(clock, 1, |_| {
+                        solver.reset();
+                        solver.bench_invalidate();
+                        solver.solve(start, &ratios, 1e-8, 200).expect("cold solve");
+                    }),
+                    batch(clock, 2, |k| {
+                        let p = &positions[(k + 1) % 2];
+                        solver.solve(p, &ratios, 1e-8, 200).expect("warm solve");
+                    }),
+                    batch(clock, 1, |_| solver.bench_full_setup(start, &ratios)),
+                    batch(clock, 2, |k| {
+                        solver.bench_setup(&positions[(k + 1) % 2], &ratios)
+                    }),
+                    batch(clock, 2, |_| solver.bench_vcycle()),
+                    batch(clock, reps, |_| solver.bench_vector_pass()),
+                    batch(clock, reps, |_| {
+                        std::hint::black_box(solver.bench_dot());
+                    }),
                 ];
-                for (p, t) in parts.iter_mut().zip(times) {
-                    *p = p.min(t);
+                for (t, m) in t.iter_mut().zip(m) {
+                    *t = t.min(m);
                 }
+                // Leave the solver solved at `start` for the next repetition.
+                solver.solve(start, &ratios, 1e-8, 200).expect("re-solve");
             }
-            split.push(format!(
-                "| {n}^2 | {label} | {:.0} | {:.1} | {:.1} | {:.2} | {:.2} | {:.2} |",
-                first_t / op,
-                parts[0] / op,
-                parts[1] / op,
-                parts[2] / op,
-                parts[3] / op,
-                parts[4] / op
-            ));
+            let op = t[0];
             println!(
                 "| {n}^2 | {label} | {:.3} | {} | {:.0} | {:.0} | {} | {:.0} |",
                 op * 1e3,
                 cold.iterations,
-                cold_t / op,
-                cold_full_t / op,
-                warm.iterations,
-                warm_t / op
+                t[1] / op,
+                t[2] / op,
+                warm,
+                t[3] / op
             );
+            split.push(format!(
+                "| {n}^2 | {label} | {:.1} | {:.2} | {:.2} | {:.2} | {:.2} |",
+                t[4] / op,
+                t[5] / op,
+                t[6] / op,
+                t[7] / op,
+                t[8] / op
+            ));
         }
     }
     println!();
-    println!(
-        "Cost split in WU (min over the repetitions; first solve = fresh solver; set-up = assembly, hierarchy, right-hand side):"
-    );
+    println!("Cost split in WU (set-up = assembly, hierarchy, right-hand side; warm set-up = incremental, after a 1% move):");
     println!();
-    println!("| cells | particles | first solve | full set-up | warm set-up | V-cycle | vector update | inner product |");
-    println!("|---|---|---|---|---|---|---|---|");
+    println!("| cells | particles | full set-up | warm set-up | V-cycle | vector update | inner product |");
+    println!("|---|---|---|---|---|---|---|");
     for row in split {
         println!("{row}");
     }

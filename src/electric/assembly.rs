@@ -211,9 +211,7 @@ impl Discretisation {
         self.region = new_region;
         self.corrections.clear();
         self.corr_entries.clear();
-        let Some(u) = region else {
-            return None;
-        };
+        let u = region?;
         // Media: reset the region, then rasterise each particle over its bounding box (cell
         // centres strictly inside).
         for j in u.j0..=u.j1 {

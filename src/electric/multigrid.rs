@@ -455,12 +455,18 @@ impl Multigrid {
         self.apply(r, z);
         let f = &self.levels[0];
         for u in &self.local {
-            Self::sweep_box(f, *u, r, z);
+            Self::sweep_box(f, *u, r, z, LOCAL_SWEEPS);
         }
     }
 
-    fn sweep_box(f: &Level, u: CellRegion, r: &[C64], z: &mut [C64]) {
-        for _ in 0..LOCAL_SWEEPS {
+    /// `sweeps` black-red Gauss-Seidel sweeps of `A5 z = r` on the finest level over the
+    /// cells of `u` (the values of `z` around `u` enter as fixed).
+    pub fn sweep_region(&self, u: CellRegion, r: &[C64], z: &mut [C64], sweeps: usize) {
+        Self::sweep_box(&self.levels[0], u, r, z, sweeps);
+    }
+
+    fn sweep_box(f: &Level, u: CellRegion, r: &[C64], z: &mut [C64], sweeps: usize) {
+        for _ in 0..sweeps {
             for color in [1, 0] {
                 for j in u.j0..=u.j1 {
                     let mut i = u.i0 + (u.i0 + j + color) % 2;

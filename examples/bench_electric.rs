@@ -13,8 +13,10 @@
 //!
 //! A second table splits the cost: a full set-up (assembly of
 //! the fine operator on every face, whole multigrid hierarchy), the incremental set-up of a warm
-//! re-solve (faces and coarse operators near the old and new positions only), one V-cycle, one
-//! vector update and one inner product, each in work units.
+//! re-solve (faces and coarse operators near the old and new positions only), one symmetric
+//! V(1,1) cycle (the COCG preconditioner), one application of the BiCGStab preconditioner (V(1,2)
+//! cycle and local sweeps around the particles), one vector update and one inner product, each
+//! in work units.
 //!
 //! Run with `cargo run --release --example bench_electric`.
 
@@ -90,8 +92,8 @@ fn main() {
             // Interleaved: every repetition times all batches back to back, so a burst of load
             // hits them alike; the minimum of each over the repetitions is reported.
             // Times: operator, cold, cold with full set-up, warm, full set-up, warm set-up,
-            // V-cycle, vector update, inner product.
-            let mut t = [f64::INFINITY; 9];
+            // V(1,1) cycle, BiCGStab preconditioner, vector update, inner product.
+            let mut t = [f64::INFINITY; 10];
             // Operator, vector update and inner product: batches of about 2 ms.
             let reps = (500_000 / (n * n)).max(1) * 4;
             let case_start = now(clock);
@@ -118,6 +120,7 @@ fn main() {
                         solver.bench_setup(&positions[(k + 1) % 2], &ratios)
                     }),
                     batch(clock, 2, |_| solver.bench_vcycle()),
+                    batch(clock, 2, |_| solver.bench_preconditioner()),
                     batch(clock, reps, |_| solver.bench_vector_pass()),
                     batch(clock, reps, |_| {
                         std::hint::black_box(solver.bench_dot());
@@ -140,20 +143,21 @@ fn main() {
                 t[3] / op
             );
             split.push(format!(
-                "| {n}^2 | {label} | {:.1} | {:.2} | {:.2} | {:.2} | {:.2} |",
+                "| {n}^2 | {label} | {:.1} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} |",
                 t[4] / op,
                 t[5] / op,
                 t[6] / op,
                 t[7] / op,
-                t[8] / op
+                t[8] / op,
+                t[9] / op
             ));
         }
     }
     println!();
     println!("Cost split in WU (set-up = assembly, hierarchy, right-hand side; warm set-up = incremental, after a 1% move):");
     println!();
-    println!("| cells | particles | full set-up | warm set-up | V-cycle | vector update | inner product |");
-    println!("|---|---|---|---|---|---|---|");
+    println!("| cells | particles | full set-up | warm set-up | V(1,1) cycle | BiCGStab preconditioner | vector update | inner product |");
+    println!("|---|---|---|---|---|---|---|---|");
     for row in split {
         println!("{row}");
     }

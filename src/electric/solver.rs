@@ -527,11 +527,20 @@ impl ElectricSolver {
         self.assemble(particles, permittivity_ratio);
     }
 
-    /// Benchmark hook: one preconditioner application (V-cycle) `work[1] = M work[0]`.
+    /// Benchmark hook: one symmetric V(1,1) cycle `work[1] = M work[0]` (the COCG
+    /// preconditioner).
     #[doc(hidden)]
     pub fn bench_vcycle(&mut self) {
         let [r, z, ..] = &mut self.work;
         self.mg.apply(r, z);
+    }
+
+    /// Benchmark hook: one application of the BiCGStab preconditioner (V(1,2) cycle and the
+    /// local sweeps around the particles) `work[1] = M' work[0]`.
+    #[doc(hidden)]
+    pub fn bench_preconditioner(&mut self) {
+        let [r, z, ..] = &mut self.work;
+        self.mg.apply_with_local_sweeps(r, z);
     }
 
     /// Benchmark hook: one vector update pass of the Krylov loop, `work[2] += a work[3]`.

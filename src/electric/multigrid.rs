@@ -401,11 +401,6 @@ impl Multigrid {
     /// are restricted; on the way up the black half-sweep overwrites the black values, so the
     /// coarse correction is prolonged to the red cells only.
     pub fn apply(&mut self, r: &[C64], z: &mut [C64]) {
-        self.cycle(r, z, false);
-    }
-
-    /// The V-cycle; `second`: two post-smoothing sweeps on every level (V(1,2), not symmetric).
-    fn cycle(&mut self, r: &[C64], z: &mut [C64], second: bool) {
         let last = self.levels.len() - 1;
         if last == 0 {
             self.coarsest(r, z);
@@ -434,10 +429,10 @@ impl Multigrid {
             let (fine, coarse) = self.levels.split_at_mut(l + 1);
             let (f, c) = (&mut fine[l], &coarse[0]);
             if l == 0 {
-                prolong_post_smooth(f, r, z, c, (self.mirror_x, self.mirror_y), second);
+                prolong_post_smooth(f, r, z, c, self.mirror_x, self.mirror_y);
             } else {
                 let (mut x, b) = (std::mem::take(&mut f.x), std::mem::take(&mut f.b));
-                prolong_post_smooth(f, &b, &mut x, c, (self.mirror_x, self.mirror_y), second);
+                prolong_post_smooth(f, &b, &mut x, c, self.mirror_x, self.mirror_y);
                 (f.x, f.b) = (x, b);
             }
         }
@@ -450,18 +445,19 @@ impl Multigrid {
         self.local.extend_from_slice(regions);
     }
 
-    /// `z = M' r`: the V-cycle of [`apply`](Self::apply) with a second post-smoothing sweep on
-    /// every level (V(1,2)), followed by [`LOCAL_SWEEPS`] black-red Gauss-Seidel sweeps on the
-    /// finest level over the box of each particle. The second post-sweep costs about 0.6 work
-    /// units and, measured, saves a BiCGStab iteration in most cases (256^2, K = 0.5: 5 -> 4
-    /// cold, 3 -> 2 warm iterations; ratio 1e-4: 6 -> 5 cold); on the finest level only, it
-    /// saved none. Where the
+    /// `z = M' r`: the V-cycle of [`apply`](Self::apply) followed by [`LOCAL_SWEEPS`]
+    /// black-red Gauss-Seidel sweeps on the finest level over the box of each particle.
+    ///
+    /// (A second post-smoothing sweep on every level, V(1,2), saved a BiCGStab iteration in most
+    /// cases, but the solves it ends are less mirror-symmetric at a similar final residual
+    /// (about 5e-9 instead of 3e-9): the mirror defect of the DNS pair in `tests/dynamics_dns.rs`
+    /// grew from 5e-9 to 1e-7 after five steps, over that test's limit. Not kept.) Where the
     /// permittivity jumps by orders of magnitude the geometric coarse grids represent a particle
     /// only roughly once their cells approach its size; the extra sweeps, over a few per cent
     /// of the cells, remove most of the error that this leaves next to and inside the particle.
     /// Not symmetric (for BiCGStab, not COCG).
     pub fn apply_with_local_sweeps(&mut self, r: &[C64], z: &mut [C64]) {
-        self.cycle(r, z, true);
+        self.apply(r, z);
         let f = &self.levels[0];
         for u in &self.local {
             Self::sweep_box(f, *u, r, z, LOCAL_SWEEPS);
@@ -563,34 +559,19 @@ fn restrict_red_row(f: &Level, x: &[C64], jf: usize, c: &mut Level, mx: f64, my:
 }
 
 /// Coarse correction prolonged to the red cells, then post-smoothing black then red (the
-/// black half-sweep does not read the black values, so their correction is not needed), and
-/// with `second` another black-red sweep. One pass over the rows: prolongation to row `j`,
-/// black row `j - 1`, red row `j - 2` (second sweep: black `j - 3`, red `j - 4`).
-fn prolong_post_smooth(
-    f: &Level,
-    b: &[C64],
-    x: &mut [C64],
-    c: &Level,
-    (mx, my): (f64, f64),
-    second: bool,
-) {
+/// black half-sweep does not read the black values, so their correction is not needed).
+/// One pass over the rows: prolongation to row `j`, black row `j - 1`, red row `j - 2`.
+fn prolong_post_smooth(f: &Level, b: &[C64], x: &mut [C64], c: &Level, mx: f64, my: f64) {
     let ny = f.ny;
-    let lag = if second { 4 } else { 2 };
-    for j in 0..ny + lag {
+    for j in 0..ny + 2 {
         if j < ny {
             prolong_red_row(f, x, j, c, mx, my);
         }
         if (1..=ny).contains(&j) {
             f.relax_row(b, x, 1, j - 1);
         }
-        if (2..ny + 2).contains(&j) {
+        if j >= 2 {
             f.relax_row(b, x, 0, j - 2);
-        }
-        if second && (3..ny + 3).contains(&j) {
-            f.relax_row(b, x, 1, j - 3);
-        }
-        if second && j >= 4 {
-            f.relax_row(b, x, 0, j - 4);
         }
     }
 }

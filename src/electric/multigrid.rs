@@ -7,10 +7,13 @@
 //! centre to the next passes through half a fine link, one full fine link and half a fine link
 //! in series (eq. M1, `1/G_row = (1/2)/a_1 + 1/a_2 + (1/2)/a_3`); the rows add in parallel.
 //! This keeps jumps of the coefficient of many orders of magnitude where they are, which a
-//! rediscretisation from a smeared coefficient would not. Prolongation is cell-centred bilinear
-//! (weights 9/16, 3/16, 3/16, 1/16, mirrored at walls with the sign of the wall condition),
-//! restriction its transpose, smoothing red-black Gauss-Seidel, reversed after the coarse
-//! correction: the V-cycle is a complex *symmetric* linear operator, as COCG requires.
+//! rediscretisation from a smeared coefficient would not. Prolongation is the tensor product of
+//! operator-dependent 1D weights (eq. M2; 3/4, 1/4 in a uniform medium, mirrored at walls with
+//! the sign of the wall condition), restriction its transpose, smoothing red-black Gauss-Seidel,
+//! reversed after the coarse correction, and the coarsest level is solved exactly: the V-cycle is
+//! a complex *symmetric* linear operator, as COCG requires. The cycle exploits its zero initial
+//! guess and the red-black ordering (see [`Multigrid::apply`]); a re-solve rebuilds only the part
+//! of the hierarchy that depends on changed fine faces ([`Multigrid::set_operator_region`]).
 
 use super::assembly::{CellRegion, C64};
 

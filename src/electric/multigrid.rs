@@ -448,7 +448,7 @@ impl Multigrid {
         self.local.extend_from_slice(regions);
     }
 
-    /// `z = M' r`: the V-cycle of [`apply`](Self::apply) followed by [`LOCAL_SWEEPS`]
+    /// `z = M' r`: the V-cycle of [`apply`](Self::apply) followed by `LOCAL_SWEEPS` (3)
     /// black-red Gauss-Seidel sweeps on the finest level over the box of each particle.
     ///
     /// (A second post-smoothing sweep on every level, V(1,2), saved a BiCGStab iteration in most

@@ -12,18 +12,37 @@ use acdep::grid::Grid;
 use nalgebra::{DMatrix, Vector2};
 use std::time::Instant;
 
-/// A clock for this thread: its CPU time from `/proc/thread-self/schedstat` (nanoseconds; on a
-/// shared machine this excludes the time the thread waits for a core, so ratios measured in one
-/// run are stable), or the wall clock where that file does not exist.
+/// A clock for this thread: its CPU time (`clock_gettime(CLOCK_THREAD_CPUTIME_ID)`, nanosecond
+/// resolution; on a shared machine this excludes the time the thread waits for a core, so ratios
+/// measured in one run are stable), or the wall clock where it is not available.
+/// (`/proc/thread-self/schedstat`, used before, advances only at scheduler ticks of a running
+/// thread, 4 ms here, too coarse for the phase split.)
 struct Clock {
     start: Instant,
     cpu: Option<f64>,
 }
 
+#[cfg(target_os = "linux")]
 fn thread_cpu_seconds() -> Option<f64> {
-    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
-    let ns: f64 = s.split_whitespace().next()?.parse().ok()?;
-    Some(1e-9 * ns)
+    #[repr(C)]
+    struct Timespec {
+        sec: i64,
+        nsec: i64,
+    }
+    extern "C" {
+        fn clock_gettime(clock: i32, ts: *mut Timespec) -> i32;
+    }
+    const CLOCK_THREAD_CPUTIME_ID: i32 = 3;
+    let mut ts = Timespec { sec: 0, nsec: 0 };
+    // SAFETY: libc's clock_gettime writes one timespec (two 64-bit fields on 64-bit Linux) to a
+    // valid pointer; benchmark code only, not the library.
+    let rc = unsafe { clock_gettime(CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    (rc == 0 && cfg!(target_pointer_width = "64")).then_some(ts.sec as f64 + 1e-9 * ts.nsec as f64)
+}
+
+#[cfg(not(target_os = "linux"))]
+fn thread_cpu_seconds() -> Option<f64> {
+    None
 }
 
 impl Clock {
@@ -53,19 +72,6 @@ fn main() {
         Circle::new(Vector2::new(1.7, -0.9), 1.0),
         Circle::new(Vector2::new(0.6, 3.2), 1.0),
     ];
-    println!(
-        "{:>6} {:>7} {:>10} {:>10} {:>6} {:>9} {:>9} {:>9} {:>9} {:>9}",
-        "cells",
-        "levels",
-        "apply_ms",
-        "solve_ms",
-        "iters",
-        "work_u",
-        "R2/solve",
-        "R2_iters",
-        "R3/solve",
-        "R3_iters"
-    );
     let sides: Vec<usize> = match std::env::var("BENCH_SIDES") {
         Ok(list) => list
             .split(',')
@@ -75,6 +81,28 @@ fn main() {
             .take_while(|&s| s <= max_side)
             .collect(),
     };
+    let mut phase_rows = vec![];
+    println!(
+        "Times in work units (WU = one finest operator application). solve_new: one motion of a new \
+         configuration (classification, Vanka factors, coarse LU, iterations); solve_it: the \
+         iterations alone (configuration reused); R/solve: R(N) over solve_new (R over solve_it)."
+    );
+    println!(
+        "{:>6} {:>6} {:>8} {:>5} {:>9} {:>8} {:>7} {:>8} {:>6} {:>14} {:>8} {:>6} {:>14}",
+        "cells",
+        "levels",
+        "apply_ms",
+        "iters",
+        "solve_new",
+        "solve_it",
+        "config",
+        "R2_WU",
+        "R2_it",
+        "R2/solve",
+        "R3_WU",
+        "R3_it",
+        "R3/solve"
+    );
     for side in sides {
         let grid = Grid::centered(side, side, 16.0, 16.0);
         let mut solver = StokesSolver::new(grid, 3);
@@ -82,56 +110,155 @@ fn main() {
             velocity: Vector2::new(1.0, 0.5),
             angular_velocity: 0.3,
         }];
-        // Warm-up (classification, coarse factorisation) outside the timings of the solve.
+        // Warm-up (page faults of the first classification and factorisation).
         solver
             .solve_motion(&particles[..1], &motion, 1e-8, 200)
             .expect("solve");
         // The machine is shared and noisy: the minimum over interleaved repetitions.
         let reps = (4 * 1024 * 1024 / (side * side)).max(3);
-        let (mut apply, mut solve) = (f64::INFINITY, f64::INFINITY);
+        let (mut apply, mut solve_it, mut solve_new) =
+            (f64::INFINITY, f64::INFINITY, f64::INFINITY);
+        let (mut r2, mut r3) = (f64::INFINITY, f64::INFINITY);
         let mut checksum = 0.0;
         let mut stats = Default::default();
+        let (mut s2, mut s3) = (Default::default(), Default::default());
         for _ in 0..3 {
             let t = Clock::now();
             for _ in 0..reps {
                 checksum += solver.apply_operator_once();
             }
             apply = apply.min(t.elapsed() / reps as f64);
+            // Iterations only: the configuration of the warm-up is reused.
             solver.clear_warm_starts();
             let t = Clock::now();
             stats = solver
                 .solve_motion(&particles[..1], &motion, 1e-8, 200)
                 .expect("solve");
-            solve = solve.min(t.elapsed());
+            solve_it = solve_it.min(t.elapsed());
+            // A new configuration: `set_container` invalidates it, so that the solve classifies
+            // and factorises again, as it must for particles that have moved.
+            solver.clear_warm_starts();
+            solver.set_container(None);
+            let t = Clock::now();
+            let s = solver
+                .solve_motion(&particles[..1], &motion, 1e-8, 200)
+                .expect("solve");
+            solve_new = solve_new.min(t.elapsed());
+            assert_eq!(s.iterations, stats.iterations);
+            // R of 2 and 3 particles, cold (new configuration, no warm starts).
+            let mut r = DMatrix::zeros(6, 6);
+            solver.clear_warm_starts();
+            let t = Clock::now();
+            s2 = solver
+                .resistance(&particles[..2], 1e-8, 200, &mut r)
+                .expect("R2");
+            r2 = r2.min(t.elapsed());
+            let mut r = DMatrix::zeros(9, 9);
+            solver.clear_warm_starts();
+            let t = Clock::now();
+            s3 = solver
+                .resistance(&particles, 1e-8, 200, &mut r)
+                .expect("R3");
+            r3 = r3.min(t.elapsed());
         }
         let stats: acdep::SolveStats = stats;
-        let mut r = DMatrix::zeros(6, 6);
-        solver.clear_warm_starts();
-        let t = Clock::now();
-        let s2 = solver
-            .resistance(&particles[..2], 1e-8, 200, &mut r)
-            .expect("R2");
-        let r2 = t.elapsed();
-        let mut r = DMatrix::zeros(9, 9);
-        solver.clear_warm_starts();
-        let t = Clock::now();
-        let s3 = solver
-            .resistance(&particles, 1e-8, 200, &mut r)
-            .expect("R3");
-        let r3 = t.elapsed();
+        let (s2, s3): (acdep::SolveStats, acdep::SolveStats) = (s2, s3);
         println!(
-            "{:>6} {:>7} {:>10.2} {:>10.1} {:>6} {:>9.1} {:>9.2} {:>9} {:>9.2} {:>9}",
+            "{:>6} {:>6} {:>8.2} {:>5} {:>9.1} {:>8.1} {:>7.1} {:>8.1} {:>6} {:>14} {:>8.1} {:>6} {:>14}",
             format!("{side}^2"),
             solver.levels(),
             1e3 * apply,
-            1e3 * solve,
             stats.iterations,
-            solve / apply,
-            r2 / solve,
+            solve_new / apply,
+            solve_it / apply,
+            (solve_new - solve_it) / apply,
+            r2 / apply,
             s2.iterations,
-            r3 / solve,
-            s3.iterations
+            format!("{:.2} ({:.2})", r2 / solve_new, r2 / solve_it),
+            r3 / apply,
+            s3.iterations,
+            format!("{:.2} ({:.2})", r3 / solve_new, r3 / solve_it),
         );
+        // Phase split of one iteration, on the single-particle configuration.
+        solver
+            .solve_motion(&particles[..1], &motion, 1e-8, 200)
+            .expect("solve");
+        let mut clock = || Clock::now().cpu.unwrap_or(0.0);
+        let p = solver.time_phases(&mut clock, 3 * reps.min(8));
+        let per_iter = solve_it / stats.iterations as f64;
+        phase_rows.push((side, p, per_iter, apply));
         std::hint::black_box(checksum);
     }
+    println!(
+        "\nOne iteration in WU: finest smoothing (all sweeps), finest residual + restriction, \
+         prolongation, the levels below the finest, the whole V-cycle, the Krylov step's operator \
+         application, and the rest of the Krylov iteration (solve_it / iterations - V-cycle - apply)."
+    );
+    println!(
+        "{:>6} {:>7} {:>9} {:>8} {:>7} {:>7} {:>6} {:>7} {:>9}",
+        "cells",
+        "smooth",
+        "res+restr",
+        "prolong",
+        "coarse",
+        "vcycle",
+        "apply",
+        "krylov",
+        "per_iter"
+    );
+    for (side, p, per_iter, apply) in phase_rows {
+        println!(
+            "{:>6} {:>7.2} {:>9.2} {:>8.2} {:>7.2} {:>7.2} {:>6.2} {:>7.2} {:>9.2}",
+            format!("{side}^2"),
+            p.smooth / apply,
+            p.residual_restrict / apply,
+            p.prolong / apply,
+            p.coarse / apply,
+            p.vcycle / apply,
+            p.apply / apply,
+            (per_iter - p.vcycle - p.apply) / apply,
+            per_iter / apply
+        );
+    }
+    small_grid();
+}
+
+/// The drag tabulation of the coupled "dipole" runs (`src/coupling/drag.rs`): R of one particle
+/// on an 80 x 80 grid, 4 cells per radius, tolerance 1e-6, a new configuration per node.
+fn small_grid() {
+    let grid = Grid::centered(80, 80, 20.0, 20.0);
+    let mut solver = StokesSolver::new(grid, 1);
+    let mut r = DMatrix::zeros(3, 3);
+    let positions = [(0.0, 0.0), (3.0, 1.0), (7.5, 7.5), (8.5, 0.0)];
+    let (mut apply, mut total) = (f64::INFINITY, f64::INFINITY);
+    let mut iterations = 0;
+    let mut checksum = 0.0;
+    for _ in 0..5 {
+        let t = Clock::now();
+        for _ in 0..200 {
+            checksum += solver.apply_operator_once();
+        }
+        apply = apply.min(t.elapsed() / 200.0);
+        let t = Clock::now();
+        iterations = 0;
+        for &(x, y) in &positions {
+            solver.clear_warm_starts();
+            let s = solver
+                .resistance(&[Circle::new(Vector2::new(x, y), 1.0)], 1e-6, 1000, &mut r)
+                .expect("R1");
+            iterations += s.iterations;
+        }
+        total = total.min(t.elapsed());
+    }
+    std::hint::black_box(checksum);
+    let per = total / positions.len() as f64;
+    println!(
+        "\nDrag tabulation grid 80^2 ({} levels), R of one particle to 1e-6: {:.2} ms = {:.0} WU \
+         per position, {:.1} iterations per position (apply {:.1} us)",
+        solver.levels(),
+        1e3 * per,
+        per / apply,
+        iterations as f64 / positions.len() as f64,
+        1e6 * apply
+    );
 }

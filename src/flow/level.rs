@@ -101,6 +101,12 @@ pub(crate) struct Level {
     /// Index into `vanka` of every cell's factors (a 4-byte index instead of 88 bytes of factors
     /// per cell: the sweeps stream a quarter of the memory).
     pub vanka_index: Vec<u32>,
+    /// Cells whose four faces are free with all four neighbours free and the diagonal 4 (the
+    /// interior of the fluid): their rows and factors are the same for all, so the sweeps take a
+    /// path without flags, diagonals or factor look-ups for them.
+    pub regular: Vec<bool>,
+    /// The factor set of every regular cell.
+    pub regular_factors: [f64; VANKA_STRIDE],
     /// Connected component (through free faces) of every active cell; `u32::MAX` if inactive.
     pub component: Vec<u32>,
     /// Number of active cells of each component.
@@ -136,6 +142,8 @@ impl Level {
             solid_faces: Vec::with_capacity(if finest { perimeter_guess } else { 0 }),
             vanka: Vec::with_capacity(nx * ny + 1),
             vanka_index: vec![0; nx * ny],
+            regular: vec![false; nx * ny],
+            regular_factors: [0.0; VANKA_STRIDE],
             component: vec![u32::MAX; nx * ny],
             component_size: Vec::with_capacity(16),
             component_sum: Vec::with_capacity(16),
@@ -514,10 +522,35 @@ impl Level {
 
     /// `r = b - A x` on this level's own vectors; returns nothing.
     pub fn residual(&mut self) {
+        // The rows of `apply`, subtracted from `b` in the same pass (one pass over `r` instead
+        // of two).
+        let (nx, ny, nu) = (self.nx, self.ny, self.nu);
+        let oq = self.oq();
+        let w = nx + 1;
         let mut r = std::mem::take(&mut self.r);
-        self.apply(&self.x, &mut r);
-        for (ri, bi) in r.iter_mut().zip(&self.b) {
-            *ri = bi - *ri;
+        let (x, b) = (&self.x, &self.b);
+        for j in 0..ny {
+            for i in 0..=nx {
+                let k = j * w + i;
+                r[k] = b[k] - self.row_u(x, k, i, j);
+            }
+        }
+        for j in 0..=ny {
+            for i in 0..nx {
+                let k = nu + j * nx + i;
+                r[k] = b[k] - self.row_v(x, k, i, j);
+            }
+        }
+        for j in 0..ny {
+            for i in 0..nx {
+                let c = j * nx + i;
+                let ax = if self.active[c] {
+                    x[j * w + i + 1] - x[j * w + i] + x[nu + (j + 1) * nx + i] - x[nu + j * nx + i]
+                } else {
+                    x[oq + c]
+                };
+                r[oq + c] = b[oq + c] - ax;
+            }
         }
         self.r = r;
     }
@@ -538,6 +571,7 @@ impl Level {
                 let c = j * nx + i;
                 if !self.active[c] {
                     self.vanka_index[c] = 0;
+                    self.regular[c] = false;
                     continue;
                 }
                 let mut out = [0.0; VANKA_STRIDE];
@@ -562,6 +596,10 @@ impl Level {
                     let (z0, z1) = (i00 * g0 + i01 * g1, i01 * g0 + i11 * g1);
                     ([i00, i01, i11], [z0, z1], g0 * z0 + g1 * z1)
                 };
+                let all = FREE | NB_E | NB_W | NB_N | NB_S;
+                self.regular[c] = [kw, ke, ks, kn]
+                    .iter()
+                    .all(|&k| self.flags[k] == all && self.diag[k] == 4.0);
                 let (iu, zu, su) = block(kw, ke, NB_E);
                 let (iv, zv, sv) = block(ks, kn, NB_N);
                 let schur = su + sv;
@@ -570,6 +608,9 @@ impl Level {
                 out[6..8].copy_from_slice(&zu);
                 out[8..10].copy_from_slice(&zv);
                 out[10] = if schur != 0.0 { 1.0 / schur } else { 0.0 };
+                if self.regular[c] {
+                    self.regular_factors = out;
+                }
                 // Share bit-identical factor sets with the last stored one or the cell below
                 // (runs of regular cells; the same values as storing them per cell).
                 let last = self.vanka.len() - 1;
@@ -595,44 +636,157 @@ impl Level {
     /// local residual (with the factors of [`Level::factor_vanka`]) and the correction added with
     /// relaxation `omega`.
     pub fn vanka_sweep(&mut self, reverse: bool, omega: f64) {
-        let (nx, ny, nu) = (self.nx, self.ny, self.nu);
+        let (nx, ny) = (self.nx, self.ny);
+        // Wavefront over WAVE_ROWS rows at a time, each row WAVE_LAG cells behind the one before:
+        // one cell's update depends on the previous cell's through five unknowns, a chain of
+        // some 60 cycles of latency, and the cells of the wave are independent chains that the
+        // processor overlaps. The result is bit-identical to the lexicographic order `c = 0..nx
+        // ny` (or reversed): a cell reads and writes only unknowns of its own and of the
+        // adjacent cells (at most one cell away along a row, one row across), so cell (b, j + 1)
+        // commutes with every cell (a, j), a >= b + 2, that the lag lets it overtake.
+        let mut j0 = 0;
+        while j0 < ny {
+            let rows = WAVE_ROWS.min(ny - j0);
+            for t in 0..nx + WAVE_LAG * (rows - 1) {
+                for r in 0..rows {
+                    let Some(ii) = t.checked_sub(WAVE_LAG * r) else {
+                        break;
+                    };
+                    if ii >= nx {
+                        continue;
+                    }
+                    let jj = j0 + r;
+                    if reverse {
+                        self.vanka_cell(nx - 1 - ii, ny - 1 - jj, omega);
+                    } else {
+                        self.vanka_cell(ii, jj, omega);
+                    }
+                }
+            }
+            j0 += rows;
+        }
+    }
+
+    /// The Vanka update of cell `(i, j)`.
+    #[inline(always)]
+    fn vanka_cell(&mut self, i: usize, j: usize, omega: f64) {
+        let (nx, nu) = (self.nx, self.nu);
         let oq = self.oq();
         let w = nx + 1;
-        // Nested row/column loops (no division per cell); same visiting order as
-        // `c = 0..nx ny` (or reversed).
+        let c = j * nx + i;
+        if self.regular[c] {
+            self.vanka_regular(c, i, j, omega);
+            return;
+        }
+        if !self.active[c] {
+            return;
+        }
+        let kw = j * w + i;
+        let ke = kw + 1;
+        let ks = nu + j * nx + i;
+        let kn = ks + nx;
+        let x = &self.x;
+        // Fixed faces hold x = 0 and b = 0, so their residual is 0 without a test.
+        let rw = self.b[kw] - self.row_u(x, kw, i, j);
+        let re = self.b[ke] - self.row_u(x, ke, i + 1, j);
+        let rs = self.b[ks] - self.row_v(x, ks, i, j);
+        let rn = self.b[kn] - self.row_v(x, kn, i, j + 1);
+        let rc = self.b[oq + c] - (x[ke] - x[kw] + x[kn] - x[ks]);
+        let f = &self.vanka[self.vanka_index[c] as usize];
+        let (zr0, zr1) = (f[0] * rw + f[1] * re, f[1] * rw + f[2] * re);
+        let (zr2, zr3) = (f[3] * rs + f[4] * rn, f[4] * rs + f[5] * rn);
+        // g^T A^-1 r: g = (-1, +1) on free faces (0 on fixed ones, whose z entries vanish).
+        let gz = f[6] * rw + f[7] * re + f[8] * rs + f[9] * rn;
+        let dq = (gz - rc) * f[10];
+        let x = &mut self.x;
+        x[kw] += omega * (zr0 - f[6] * dq);
+        x[ke] += omega * (zr1 - f[7] * dq);
+        x[ks] += omega * (zr2 - f[8] * dq);
+        x[kn] += omega * (zr3 - f[9] * dq);
+        x[oq + c] += omega * dq;
+    }
+
+    /// The plain lexicographic sweep (the reference order of [`Level::vanka_sweep`]).
+    #[cfg(test)]
+    pub fn vanka_sweep_lexicographic(&mut self, reverse: bool, omega: f64) {
+        let (nx, ny) = (self.nx, self.ny);
         for jj in 0..ny {
             let j = if reverse { ny - 1 - jj } else { jj };
             for ii in 0..nx {
                 let i = if reverse { nx - 1 - ii } else { ii };
-                let c = j * nx + i;
-                if !self.active[c] {
-                    continue;
-                }
-                let kw = j * w + i;
-                let ke = kw + 1;
-                let ks = nu + j * nx + i;
-                let kn = ks + nx;
-                let x = &self.x;
-                // Fixed faces hold x = 0 and b = 0, so their residual is 0 without a test.
-                let rw = self.b[kw] - self.row_u(x, kw, i, j);
-                let re = self.b[ke] - self.row_u(x, ke, i + 1, j);
-                let rs = self.b[ks] - self.row_v(x, ks, i, j);
-                let rn = self.b[kn] - self.row_v(x, kn, i, j + 1);
-                let rc = self.b[oq + c] - (x[ke] - x[kw] + x[kn] - x[ks]);
-                let f = &self.vanka[self.vanka_index[c] as usize];
-                let (zr0, zr1) = (f[0] * rw + f[1] * re, f[1] * rw + f[2] * re);
-                let (zr2, zr3) = (f[3] * rs + f[4] * rn, f[4] * rs + f[5] * rn);
-                // g^T A^-1 r: g = (-1, +1) on free faces (0 on fixed ones, whose z entries vanish).
-                let gz = f[6] * rw + f[7] * re + f[8] * rs + f[9] * rn;
-                let dq = (gz - rc) * f[10];
-                let x = &mut self.x;
-                x[kw] += omega * (zr0 - f[6] * dq);
-                x[ke] += omega * (zr1 - f[7] * dq);
-                x[ks] += omega * (zr2 - f[8] * dq);
-                x[kn] += omega * (zr3 - f[9] * dq);
-                x[oq + c] += omega * dq;
+                self.vanka_cell(i, j, omega);
             }
         }
+    }
+}
+
+/// Rows of one wavefront of the Vanka sweep, and the lag (cells) between consecutive rows.
+const WAVE_ROWS: usize = 2;
+const WAVE_LAG: usize = 2;
+
+impl Level {
+    /// The Vanka update of a regular cell (see [`Level::regular`]): the same arithmetic, in the
+    /// same order, as the general path of [`Level::vanka_sweep`] with all flags set, the
+    /// diagonals 4 and the shared factors, so the results are bit-identical; it only skips the
+    /// look-ups and branches.
+    #[inline(always)]
+    fn vanka_regular(&mut self, c: usize, i: usize, j: usize, omega: f64) {
+        let (nx, nu) = (self.nx, self.nu);
+        let oq = nu + self.nv;
+        let w = nx + 1;
+        let kw = j * w + i;
+        let ke = kw + 1;
+        let ks = nu + j * nx + i;
+        let kn = ks + nx;
+        let f = &self.regular_factors;
+        let x = &self.x;
+        let b = &self.b;
+        let qc = oq + c;
+        let (q, q_w, q_e, q_s, q_n) = (x[qc], x[qc - 1], x[qc + 1], x[qc - nx], x[qc + nx]);
+        let (uw, ue, vs, vn) = (x[kw], x[ke], x[ks], x[kn]);
+        let row_u = |k: usize, u: f64, east: f64, west: f64, qe: f64, qw: f64| {
+            let mut s = -4.0 * u;
+            s += east;
+            s += west;
+            s += x[k + w];
+            s += x[k - w];
+            s - (qe - qw)
+        };
+        let rw = b[kw] - row_u(kw, uw, ue, x[kw - 1], q, q_w);
+        let re = b[ke] - row_u(ke, ue, x[ke + 1], uw, q_e, q);
+        let rs = b[ks] - {
+            let mut s = -4.0 * vs;
+            s += x[ks + 1];
+            s += x[ks - 1];
+            s += vn;
+            s += x[ks - nx];
+            s - (q - q_s)
+        };
+        let rn = b[kn] - {
+            let mut s = -4.0 * vn;
+            s += x[kn + 1];
+            s += x[kn - 1];
+            s += x[kn + nx];
+            s += vs;
+            s - (q_n - q)
+        };
+        let rc = b[qc] - (ue - uw + vn - vs);
+        let (zr0, zr1) = (f[0] * rw + f[1] * re, f[1] * rw + f[2] * re);
+        let (zr2, zr3) = (f[3] * rs + f[4] * rn, f[4] * rs + f[5] * rn);
+        let gz = f[6] * rw + f[7] * re + f[8] * rs + f[9] * rn;
+        let dq = (gz - rc) * f[10];
+        let (d0, d1, d2, d3) = (
+            omega * (zr0 - f[6] * dq),
+            omega * (zr1 - f[7] * dq),
+            omega * (zr2 - f[8] * dq),
+            omega * (zr3 - f[9] * dq),
+        );
+        let x = &mut self.x;
+        x[kw] += d0;
+        x[ke] += d1;
+        x[ks] += d2;
+        x[kn] += d3;
+        x[qc] += omega * dq;
     }
 }
 
@@ -905,6 +1059,28 @@ mod tests {
         let r1 = dot(&level.r, &level.r).sqrt();
         // Not a solver on its own (the compatibility of b is not enforced), but a smoother.
         assert!(r1 < 0.5 * r0, "{r0} -> {r1}");
+    }
+
+    #[test]
+    fn wavefront_sweep_is_bit_identical_to_the_lexicographic_sweep() {
+        // Odd sizes, so that the last wave has fewer rows than WAVE_ROWS.
+        for (nx, ny) in [(24, 16), (27, 13), (9, 6)] {
+            let mut a = level_with_particle(nx, ny, true);
+            a.b = field(&a, 7);
+            a.x = field(&a, 8);
+            let mut b = level_with_particle(nx, ny, true);
+            b.b = a.b.clone();
+            b.x = a.x.clone();
+            for reverse in [false, true, true, false] {
+                a.vanka_sweep(reverse, 1.0);
+                b.vanka_sweep_lexicographic(reverse, 1.0);
+                assert!(a
+                    .x
+                    .iter()
+                    .zip(&b.x)
+                    .all(|(p, q)| p.to_bits() == q.to_bits()));
+            }
+        }
     }
 
     #[test]

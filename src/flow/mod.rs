@@ -32,6 +32,8 @@
 mod level;
 mod solver;
 
+#[doc(hidden)]
+pub use solver::PhaseTimes;
 pub use solver::StokesSolver;
 
 use nalgebra::{Cholesky, DVector, Dyn};

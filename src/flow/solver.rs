@@ -149,6 +149,24 @@ impl CoarseSolver {
     }
 }
 
+/// Times (seconds) of the phases of one V-cycle, from [`StokesSolver::time_phases`].
+#[doc(hidden)]
+#[derive(Debug, Clone, Copy, Default)]
+pub struct PhaseTimes {
+    /// Pre- and post-smoothing on the finest level.
+    pub smooth: f64,
+    /// Finest residual and its restriction.
+    pub residual_restrict: f64,
+    /// Prolongation of the correction to the finest level.
+    pub prolong: f64,
+    /// Everything below the finest level (the coarse-grid correction's V-cycle).
+    pub coarse: f64,
+    /// One whole V-cycle (the preconditioner, including its copies).
+    pub vcycle: f64,
+    /// One finest operator application.
+    pub apply: f64,
+}
+
 /// Restarted flexible GMRES workspace (right preconditioning, preconditioned vectors kept).
 struct Krylov {
     basis: Vec<Vec<f64>>,
@@ -414,17 +432,20 @@ impl StokesSolver {
         }
     }
 
-    /// `out = M input`: one V-cycle from zero.
+    /// `out = M input`: one V-cycle from zero. The vectors are swapped into the finest level's
+    /// `b` and `x` and back (the V-cycle only reads the finest `b`), instead of copied.
     fn precondition(
         levels: &mut [Level],
         coarse: &mut CoarseSolver,
-        input: &[f64],
-        out: &mut [f64],
+        input: &mut Vec<f64>,
+        out: &mut Vec<f64>,
     ) {
-        levels[0].b.copy_from_slice(input);
-        levels[0].x.iter_mut().for_each(|v| *v = 0.0);
+        out.iter_mut().for_each(|v| *v = 0.0);
+        std::mem::swap(&mut levels[0].b, input);
+        std::mem::swap(&mut levels[0].x, out);
         Self::vcycle(levels, coarse);
-        out.copy_from_slice(&levels[0].x);
+        std::mem::swap(&mut levels[0].b, input);
+        std::mem::swap(&mut levels[0].x, out);
     }
 
     /// Applies the finest-level operator once to the current solution (the work unit of the
@@ -433,6 +454,70 @@ impl StokesSolver {
         let l0 = &self.levels[0];
         l0.apply(&self.solution, &mut self.krylov.w);
         self.krylov.w[self.krylov.w.len() / 2]
+    }
+
+    /// Times the phases of one V-cycle on the current configuration (call after a solve) with the
+    /// caller's `clock` (seconds), the minimum over `reps` repetitions each: for the benchmark's
+    /// split of the cost in work units. Overwrites only the multigrid scratch vectors.
+    #[doc(hidden)]
+    pub fn time_phases(&mut self, clock: &mut dyn FnMut() -> f64, reps: usize) -> PhaseTimes {
+        let mut t = PhaseTimes::default();
+        let best = |t_best: &mut f64, dt: f64| *t_best = t_best.min(dt);
+        t.smooth = f64::INFINITY;
+        t.residual_restrict = f64::INFINITY;
+        t.prolong = f64::INFINITY;
+        t.coarse = f64::INFINITY;
+        t.vcycle = f64::INFINITY;
+        t.apply = f64::INFINITY;
+        for _ in 0..reps {
+            let (l0, rest) = self.levels.split_first_mut().expect("a level");
+            l0.b.copy_from_slice(&self.rhs);
+            l0.x.copy_from_slice(&self.solution);
+            let c0 = clock();
+            for _ in 0..SMOOTHING_SWEEPS {
+                l0.vanka_sweep(false, VANKA_RELAXATION);
+                l0.vanka_sweep(true, VANKA_RELAXATION);
+            }
+            for _ in 0..SMOOTHING_SWEEPS {
+                l0.vanka_sweep(true, VANKA_RELAXATION);
+                l0.vanka_sweep(false, VANKA_RELAXATION);
+            }
+            let c1 = clock();
+            best(&mut t.smooth, c1 - c0);
+            if !rest.is_empty() {
+                let c0 = clock();
+                l0.residual();
+                restrict(l0, &mut rest[0]);
+                let c1 = clock();
+                rest[0].x.iter_mut().for_each(|v| *v = 0.0);
+                Self::vcycle(rest, &mut self.coarse);
+                let c2 = clock();
+                prolong_add(&rest[0], l0);
+                let c3 = clock();
+                best(&mut t.residual_restrict, c1 - c0);
+                best(&mut t.coarse, c2 - c1);
+                best(&mut t.prolong, c3 - c2);
+            }
+            let c0 = clock();
+            Self::precondition(
+                &mut self.levels,
+                &mut self.coarse,
+                &mut self.rhs,
+                &mut self.krylov.z[0],
+            );
+            let c1 = clock();
+            best(&mut t.vcycle, c1 - c0);
+            let c0 = clock();
+            self.levels[0].apply(&self.solution, &mut self.krylov.w);
+            let c1 = clock();
+            best(&mut t.apply, c1 - c0);
+        }
+        for v in [&mut t.residual_restrict, &mut t.coarse, &mut t.prolong] {
+            if !v.is_finite() {
+                *v = 0.0;
+            }
+        }
+        t
     }
 
     /// Solves `A x = rhs` for `self.solution` (initial guess in it) by restarted flexible GMRES
@@ -472,9 +557,16 @@ impl StokesSolver {
             k.g[0] = beta;
             let mut used = 0;
             for j in 0..m {
-                Self::precondition(&mut self.levels, &mut self.coarse, &k.basis[j], &mut k.z[j]);
+                Self::precondition(
+                    &mut self.levels,
+                    &mut self.coarse,
+                    &mut k.basis[j],
+                    &mut k.z[j],
+                );
+                // Modified Gram-Schmidt. (Classical Gram-Schmidt in cache blocks, one pass for
+                // the projections and one for the update, was measured no faster: with a good
+                // preconditioner `A z_j` is nearly `v_j`, so it needs its second pass.)
                 self.levels[0].apply(&k.z[j], &mut k.w);
-                // Modified Gram-Schmidt.
                 for i in 0..=j {
                     let hij = dot(&k.w, &k.basis[i]);
                     k.hessenberg[i * m + j] = hij;
@@ -485,10 +577,9 @@ impl StokesSolver {
                 let h_next = norm(&k.w);
                 k.hessenberg[(j + 1) * m + j] = h_next;
                 if h_next > 0.0 {
-                    let (head, tail) = k.basis.split_at_mut(j + 1);
-                    let _ = head;
-                    for (v, w) in tail[0].iter_mut().zip(&k.w) {
-                        *v = w / h_next;
+                    let inv = 1.0 / h_next;
+                    for (v, w) in k.basis[j + 1].iter_mut().zip(&k.w) {
+                        *v = w * inv;
                     }
                 }
                 // Givens rotations.
@@ -521,12 +612,7 @@ impl StokesSolver {
                 }
                 k.y[i] = s / k.hessenberg[i * m + i];
             }
-            for i in 0..used {
-                let yi = k.y[i];
-                for (x, z) in self.solution.iter_mut().zip(&k.z[i]) {
-                    *x += yi * z;
-                }
-            }
+            combine(&mut self.solution, &k.z[..used], &k.y[..used]);
         }
         debug_assert_eq!(n, self.solution.len());
         if relative > tolerance {
@@ -790,12 +876,46 @@ fn zero_fixed(level: &Level, x: &mut [f64]) {
     }
 }
 
+/// `a . b` with eight independent partial sums (a fixed order, so bit-reproducible): a single
+/// running sum is bound by the latency of the floating-point add (one element per 4 cycles), the
+/// eight lanes by memory bandwidth.
 #[inline]
 fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
+    debug_assert_eq!(a.len(), b.len());
+    let mut acc = [0.0; 8];
+    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for l in 0..8 {
+            acc[l] += x[l] * y[l];
+        }
+    }
+    for (l, (x, y)) in ra.iter().zip(rb).enumerate() {
+        acc[l] += x * y;
+    }
+    ((acc[0] + acc[4]) + (acc[2] + acc[6])) + ((acc[1] + acc[5]) + (acc[3] + acc[7]))
 }
 
 #[inline]
 fn norm(a: &[f64]) -> f64 {
     dot(a, a).sqrt()
+}
+
+/// Block length of the fused solution update (64 KiB: a block of `x` stays in L2 while the
+/// preconditioned vectors stream past it).
+const BLOCK: usize = 8192;
+
+/// `x += sum_i y_i z_i` with `x` read and written once (per block) instead of once per `z_i`.
+fn combine(x: &mut [f64], z: &[Vec<f64>], y: &[f64]) {
+    for (b, xb) in x.chunks_mut(BLOCK).enumerate() {
+        let start = b * BLOCK;
+        for (&yi, zi) in y.iter().zip(z) {
+            for (x, v) in xb
+                .iter_mut()
+                .zip(&zi[start..start + BLOCK.min(zi.len() - start)])
+            {
+                *x += yi * v;
+            }
+        }
+    }
 }

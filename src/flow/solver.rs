@@ -563,18 +563,19 @@ impl StokesSolver {
                     &mut k.basis[j],
                     &mut k.z[j],
                 );
-                // Modified Gram-Schmidt. (Classical Gram-Schmidt in cache blocks, one pass for
-                // the projections and one for the update, was measured no faster: with a good
-                // preconditioner `A z_j` is nearly `v_j`, so it needs its second pass.)
+                // Modified Gram-Schmidt, each subtraction fused with the next projection (or,
+                // for the last one, with the new norm): j + 2 passes over `w` instead of
+                // 2 (j + 1) + 1, the same projections as the textbook loop. (Classical
+                // Gram-Schmidt in cache blocks was measured no faster: with a good preconditioner
+                // `A z_j` is nearly `v_j`, so it needs its second pass.)
                 self.levels[0].apply(&k.z[j], &mut k.w);
+                let mut hij = dot(&k.w, &k.basis[0]);
                 for i in 0..=j {
-                    let hij = dot(&k.w, &k.basis[i]);
                     k.hessenberg[i * m + j] = hij;
-                    for (w, v) in k.w.iter_mut().zip(&k.basis[i]) {
-                        *w -= hij * v;
-                    }
+                    let next = (i < j).then(|| k.basis[i + 1].as_slice());
+                    hij = subtract_dot(&mut k.w, hij, &k.basis[i], next);
                 }
-                let h_next = norm(&k.w);
+                let h_next = hij.sqrt();
                 k.hessenberg[(j + 1) * m + j] = h_next;
                 if h_next > 0.0 {
                     let inv = 1.0 / h_next;
@@ -899,6 +900,46 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 #[inline]
 fn norm(a: &[f64]) -> f64 {
     dot(a, a).sqrt()
+}
+
+/// `w -= h v`, then `w . next` (`w . w` for `None`), in one pass, with the lanes of [`dot`].
+fn subtract_dot(w: &mut [f64], h: f64, v: &[f64], next: Option<&[f64]>) -> f64 {
+    let mut acc = [0.0; 8];
+    let n = w.len();
+    let full = n - n % 8;
+    let (w, v) = (&mut w[..n], &v[..n]);
+    match next {
+        Some(next) => {
+            let next = &next[..n];
+            for e in (0..full).step_by(8) {
+                for l in 0..8 {
+                    let x = w[e + l] - h * v[e + l];
+                    w[e + l] = x;
+                    acc[l] += x * next[e + l];
+                }
+            }
+            for (l, e) in (full..n).enumerate() {
+                let x = w[e] - h * v[e];
+                w[e] = x;
+                acc[l] += x * next[e];
+            }
+        }
+        None => {
+            for e in (0..full).step_by(8) {
+                for l in 0..8 {
+                    let x = w[e + l] - h * v[e + l];
+                    w[e + l] = x;
+                    acc[l] += x * x;
+                }
+            }
+            for (l, e) in (full..n).enumerate() {
+                let x = w[e] - h * v[e];
+                w[e] = x;
+                acc[l] += x * x;
+            }
+        }
+    }
+    ((acc[0] + acc[4]) + (acc[2] + acc[6])) + ((acc[1] + acc[5]) + (acc[3] + acc[7]))
 }
 
 /// Block length of the fused solution update (64 KiB: a block of `x` stays in L2 while the

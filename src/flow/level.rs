@@ -521,6 +521,8 @@ impl Level {
     }
 
     /// `r = b - A x` on this level's own vectors; returns nothing.
+    /// (The unfused reference of [`residual_restrict`], for the tests.)
+    #[cfg(test)]
     pub fn residual(&mut self) {
         // The rows of `apply`, subtracted from `b` in the same pass (one pass over `r` instead
         // of two).
@@ -827,6 +829,8 @@ fn face_weights(i: usize) -> [(usize, f64); 2] {
 /// momentum residual is `h^2` times a density, so the transpose of the prolongation is the full
 /// weighting average times 4), half the sum of the four fine continuity residuals for the cells
 /// (the coarse cell's net outflux over `h_c`). Fixed coarse nodes and inactive cells get 0.
+/// (The solver uses the fused [`residual_restrict`]; this is its reference, for the tests.)
+#[cfg(test)]
 pub(crate) fn restrict(fine: &Level, coarse: &mut Level) {
     coarse.b.iter_mut().for_each(|v| *v = 0.0);
     {
@@ -852,6 +856,75 @@ pub(crate) fn restrict(fine: &Level, coarse: &mut Level) {
     for c in 0..coarse.nx * coarse.ny {
         if !coarse.active[c] {
             coarse.b[coq + c] = 0.0;
+        }
+    }
+}
+
+/// [`Level::residual`] followed by [`restrict`], fused: the fine residual of each free node and
+/// active cell is computed where the restriction needs it and never stored (no pass that writes
+/// `r` and another that reads it back). The same arithmetic in the same order, so bit-identical.
+pub(crate) fn residual_restrict(fine: &Level, coarse: &mut Level) {
+    let (nx, ny, nu) = (fine.nx, fine.ny, fine.nu);
+    let (cnx, cny, cnu) = (coarse.nx, coarse.ny, coarse.nu);
+    let w = nx + 1;
+    let (x, bf) = (&fine.x, &fine.b);
+    let (foq, coq) = (fine.oq(), coarse.oq());
+    let b = &mut coarse.b;
+    b.iter_mut().for_each(|v| *v = 0.0);
+    for j in 0..ny {
+        let wy = centre_weights(j, cny);
+        for i in 0..=nx {
+            let k = j * w + i;
+            if fine.flags[k] & FREE == 0 {
+                continue;
+            }
+            let r = bf[k] - fine.row_u(x, k, i, j);
+            for (ic, wxv) in face_weights(i) {
+                for (jc, wyv) in wy {
+                    let wgt = wxv * wyv;
+                    if wgt != 0.0 {
+                        b[jc * (cnx + 1) + ic] += wgt * r;
+                    }
+                }
+            }
+        }
+    }
+    for j in 0..=ny {
+        let wy = face_weights(j);
+        for i in 0..nx {
+            let k = nu + j * nx + i;
+            if fine.flags[k] & FREE == 0 {
+                continue;
+            }
+            let r = bf[k] - fine.row_v(x, k, i, j);
+            for (ic, wxv) in centre_weights(i, cnx) {
+                for (jc, wyv) in wy {
+                    let wgt = wxv * wyv;
+                    if wgt != 0.0 {
+                        b[cnu + jc * cnx + ic] += wgt * r;
+                    }
+                }
+            }
+        }
+    }
+    for j in 0..ny {
+        for i in 0..nx {
+            let c = j * nx + i;
+            if fine.active[c] {
+                let ax =
+                    x[j * w + i + 1] - x[j * w + i] + x[nu + (j + 1) * nx + i] - x[nu + j * nx + i];
+                b[coq + (j / 2) * cnx + i / 2] += 0.5 * (bf[foq + c] - ax);
+            }
+        }
+    }
+    for (v, &f) in b.iter_mut().zip(&coarse.flags) {
+        if f & FREE == 0 {
+            *v = 0.0;
+        }
+    }
+    for (v, &active) in b[coq..].iter_mut().zip(&coarse.active) {
+        if !active {
+            *v = 0.0;
         }
     }
 }
@@ -910,6 +983,7 @@ impl CoarseDims {
 }
 
 impl<'a> LevelView<'a> {
+    #[cfg(test)]
     fn of(l: &'a Level) -> Self {
         LevelView {
             nx: l.nx,
@@ -1042,6 +1116,24 @@ mod tests {
             (lhs - rhs).abs() < 1e-12 * lhs.abs().max(1.0),
             "{lhs} {rhs}"
         );
+    }
+
+    #[test]
+    fn fused_residual_restriction_is_bit_identical() {
+        let mut fine = level_with_particle(24, 16, true);
+        let mut coarse = level_with_particle(12, 8, false);
+        fine.b = field(&fine, 9);
+        fine.x = field(&fine, 10);
+        fine.residual();
+        restrict(&fine, &mut coarse);
+        let reference = coarse.b.clone();
+        coarse.b.iter_mut().for_each(|v| *v = 1.0);
+        residual_restrict(&fine, &mut coarse);
+        assert!(coarse
+            .b
+            .iter()
+            .zip(&reference)
+            .all(|(p, q)| p.to_bits() == q.to_bits()));
     }
 
     #[test]

@@ -4,7 +4,7 @@
 // Grid loops index several staggered arrays with one computed index; iterators would obscure it.
 #![allow(clippy::needless_range_loop)]
 
-use super::level::{prolong_add, restrict, Body, Level, FREE};
+use super::level::{prolong_add, residual_restrict, Body, Level, FREE};
 use super::{HydrodynamicLoad, RigidMotion};
 use crate::error::{Error, Result};
 use crate::geometry::Circle;
@@ -420,9 +420,8 @@ impl StokesSolver {
             this.vanka_sweep(false, VANKA_RELAXATION);
             this.vanka_sweep(true, VANKA_RELAXATION);
         }
-        this.residual();
         let next = &mut rest[0];
-        restrict(this, next);
+        residual_restrict(this, next);
         next.x.iter_mut().for_each(|v| *v = 0.0);
         Self::vcycle(rest, coarse);
         prolong_add(&rest[0], this);
@@ -486,8 +485,7 @@ impl StokesSolver {
             best(&mut t.smooth, c1 - c0);
             if !rest.is_empty() {
                 let c0 = clock();
-                l0.residual();
-                restrict(l0, &mut rest[0]);
+                residual_restrict(l0, &mut rest[0]);
                 let c1 = clock();
                 rest[0].x.iter_mut().for_each(|v| *v = 0.0);
                 Self::vcycle(rest, &mut self.coarse);

@@ -12,51 +12,28 @@ use acdep::grid::Grid;
 use nalgebra::{DMatrix, Vector2};
 use std::time::Instant;
 
-/// A clock for this thread: its CPU time (`clock_gettime(CLOCK_THREAD_CPUTIME_ID)`, nanosecond
-/// resolution; on a shared machine this excludes the time the thread waits for a core, so ratios
-/// measured in one run are stable), or the wall clock where it is not available.
+/// A clock for this thread: its CPU time (`CLOCK_THREAD_CPUTIME_ID` through the `cpu-time` crate,
+/// nanosecond resolution; on a shared machine this excludes the time the thread waits for a core,
+/// so ratios measured in one run are stable), or the wall clock where it is not available.
 /// (`/proc/thread-self/schedstat`, used before, advances only at scheduler ticks of a running
 /// thread, 4 ms here, too coarse for the phase split.)
 struct Clock {
     start: Instant,
-    cpu: Option<f64>,
-}
-
-#[cfg(target_os = "linux")]
-fn thread_cpu_seconds() -> Option<f64> {
-    #[repr(C)]
-    struct Timespec {
-        sec: i64,
-        nsec: i64,
-    }
-    extern "C" {
-        fn clock_gettime(clock: i32, ts: *mut Timespec) -> i32;
-    }
-    const CLOCK_THREAD_CPUTIME_ID: i32 = 3;
-    let mut ts = Timespec { sec: 0, nsec: 0 };
-    // SAFETY: libc's clock_gettime writes one timespec (two 64-bit fields on 64-bit Linux) to a
-    // valid pointer; benchmark code only, not the library.
-    let rc = unsafe { clock_gettime(CLOCK_THREAD_CPUTIME_ID, &mut ts) };
-    (rc == 0 && cfg!(target_pointer_width = "64")).then_some(ts.sec as f64 + 1e-9 * ts.nsec as f64)
-}
-
-#[cfg(not(target_os = "linux"))]
-fn thread_cpu_seconds() -> Option<f64> {
-    None
+    cpu: Option<cpu_time::ThreadTime>,
 }
 
 impl Clock {
     fn now() -> Self {
         Clock {
             start: Instant::now(),
-            cpu: thread_cpu_seconds(),
+            cpu: cpu_time::ThreadTime::try_now().ok(),
         }
     }
 
     fn elapsed(&self) -> f64 {
-        match (self.cpu, thread_cpu_seconds()) {
-            (Some(a), Some(b)) => b - a,
-            _ => self.start.elapsed().as_secs_f64(),
+        match &self.cpu {
+            Some(t) => t.elapsed().as_secs_f64(),
+            None => self.start.elapsed().as_secs_f64(),
         }
     }
 }
@@ -183,7 +160,8 @@ fn main() {
         solver
             .solve_motion(&particles[..1], &motion, 1e-8, 200)
             .expect("solve");
-        let mut clock = || Clock::now().cpu.unwrap_or(0.0);
+        let origin = Clock::now();
+        let mut clock = || origin.elapsed();
         let p = solver.time_phases(&mut clock, 3 * reps.min(8));
         let per_iter = solve_it / stats.iterations as f64;
         phase_rows.push((side, p, per_iter, apply));

@@ -51,9 +51,13 @@ fn library() -> PathBuf {
     panic!("libacdep.so not found next to {}", exe.display());
 }
 
-fn fmus() -> (PathBuf, PathBuf, CaseConfig) {
+/// Both FMUs, written into a directory of the calling test's own (`test`): the tests run in
+/// parallel threads of one process, and one writing the archives while another reads them gave
+/// "corrupt deflate stream".
+fn fmus(test: &str) -> (PathBuf, PathBuf, CaseConfig) {
     let config = CaseConfig::from_toml_str(CASE).unwrap();
-    let dir = std::env::temp_dir().join(format!("acdep-fmi-importer-{}", std::process::id()));
+    let dir =
+        std::env::temp_dir().join(format!("acdep-fmi-importer-{}-{test}", std::process::id()));
     let lib = std::fs::read(library()).unwrap();
     let [fmi2, fmi3] = package::write_both(&dir, &config, &lib).unwrap();
     (fmi2, fmi3, config)
@@ -177,7 +181,7 @@ fn strip_variable_unit(line: &str) -> String {
 fn fmi2_through_the_fmi_crate_matches_the_kernel_bit_for_bit() {
     use fmi::fmi2::import::Fmi2Import;
     use fmi::fmi2::instance::{CoSimulation, Common};
-    let (path, _, config) = fmus();
+    let (path, _, config) = fmus("fmi2");
     let reference = reference(&config);
     let import: Fmi2Import = fmi::import::from_path(&path).unwrap();
     let mut cs = import.instantiate_cs("importer", false, false).unwrap();
@@ -219,7 +223,7 @@ fn fmi2_through_the_fmi_crate_matches_the_kernel_bit_for_bit() {
 fn fmi3_through_the_fmi_crate_matches_the_kernel_bit_for_bit() {
     use fmi::fmi3::import::Fmi3Import;
     use fmi::fmi3::{CoSimulation, Common, Fmi3Model, GetSet};
-    let (_, shipped, config) = fmus();
+    let (_, shipped, config) = fmus("fmi3");
     let reference = reference(&config);
     let path = with_fmi_schema_unit_workaround(&shipped);
     let import: Fmi3Import = fmi::import::from_path(&path).unwrap();

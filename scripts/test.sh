@@ -11,6 +11,8 @@ echo "== cargo fmt --check"
 cargo fmt --all -- --check
 echo "== cargo clippy -D warnings"
 cargo clippy --all-targets -- -D warnings
+echo "== cargo doc -D warnings (the API documentation builds without broken or redundant links)"
+RUSTDOCFLAGS="-D warnings" cargo doc --no-deps --lib
 echo "== cargo test (release)"
 cargo test --release
 echo "== C/C++ ABI: install into a temporary prefix, build tests and examples against it, run, valgrind"

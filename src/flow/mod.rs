@@ -2,7 +2,7 @@
 //! resistance matrix of the particles.
 //!
 //! Inertialess flow `-grad p + mu lap u + f_IB = 0`, `div u = 0` in the closed box of a
-//! [`Grid`](crate::grid::Grid), no slip on its four walls, and rigid particles (circles) on whose
+//! [`Grid`], no slip on its four walls, and rigid particles (circles) on whose
 //! surfaces `u = U_i + Omega_i x (x - x_i)`. Nondimensional: lengths in the particle radius scale
 //! `a`, velocities in `U`, forces per unit length in `mu U`, torques per unit length in `mu U a`,
 //! so the resistance matrix comes in units of `mu` (force/velocity), `mu a` (mixed) and `mu a^2`
@@ -10,7 +10,7 @@
 //!
 //! ## Method (details and verification in `docs/flow.md`)
 //! * **MAC grid**: `u` on vertical faces, `v` on horizontal faces, `p` at cell centres, sharing the
-//!   electric solver's [`Grid`](crate::grid::Grid) geometry and indexing.
+//!   electric solver's [`Grid`] geometry and indexing.
 //! * **Sharp direct forcing**: velocity nodes inside a particle are set to the particle's rigid
 //!   velocity; along every grid line from a fluid node `P` to a node inside a particle, the velocity
 //!   is linear between `P` and the rigid velocity `U_b` at the exact crossing point

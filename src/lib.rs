@@ -21,6 +21,7 @@
 
 pub mod config;
 pub mod coupling;
+mod dense;
 pub mod electric;
 pub mod error;
 pub mod flow;

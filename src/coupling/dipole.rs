@@ -119,20 +119,20 @@ fn add_box_image_loads_with(
             // Mirrored images `-x_i + (2 m + 1) L` run over m = -M-1..=M, so that both
             // sublattices are symmetric about the box: a truncation that is not would leave a
             // spurious net force of the order of the neglected images.
+            // One coordinate of an image: `x + 2 m L` (even) or `-x + (2 m + 1) L` (odd).
+            let image = |x: f64, flip: bool, m: i32, l: f64| {
+                if flip {
+                    -x + f64::from(2 * m + 1) * l
+                } else {
+                    x + f64::from(2 * m) * l
+                }
+            };
             for (flip_x, m0) in [(false, -shells), (true, -shells - 1)] {
                 for m in m0..=shells {
-                    let image_x = if flip_x {
-                        -xi.x + f64::from(2 * m + 1) * lx
-                    } else {
-                        xi.x + f64::from(2 * m) * lx
-                    };
+                    let image_x = image(xi.x, flip_x, m, lx);
                     for (flip_y, k0) in [(false, -shells), (true, -shells - 1)] {
                         for k in k0..=shells {
-                            let image_y = if flip_y {
-                                -xi.y + f64::from(2 * k + 1) * ly
-                            } else {
-                                xi.y + f64::from(2 * k) * ly
-                            };
+                            let image_y = image(xi.y, flip_y, k, ly);
                             if i == j && m == 0 && k == 0 && !flip_x && !flip_y {
                                 continue; // the particle itself
                             }

@@ -118,9 +118,15 @@ impl Level {
     /// Gauss-Seidel update of the cells of row `j` with `(i + j) % 2 == color`.
     #[inline]
     fn relax_row(&self, b: &[C64], x: &mut [C64], color: usize, j: usize) {
+        self.relax_span(b, x, color, j, 0, self.nx - 1);
+    }
+
+    /// Gauss-Seidel update of the cells `i0..=i1` of row `j` with `(i + j) % 2 == color`.
+    #[inline]
+    fn relax_span(&self, b: &[C64], x: &mut [C64], color: usize, j: usize, i0: usize, i1: usize) {
         let row = j * self.nx;
-        let mut i = (color + j) % 2;
-        while i < self.nx {
+        let mut i = i0 + (i0 + j + color) % 2;
+        while i <= i1 {
             let c = row + i;
             let s = b[c] + self.neighbour_sum(x, i, j, c);
             x[c] = if self.flags[c] & UNIT != 0 {
@@ -269,26 +275,8 @@ impl CoarseLu {
 
     /// `x = A^-1 b`.
     fn solve(&self, b: &[C64], x: &mut [C64]) {
-        let (n, a) = (self.n, &self.lu);
         x.copy_from_slice(b);
-        for k in 0..n {
-            x.swap(k, self.pivot[k]);
-        }
-        for r in 1..n {
-            let mut s = x[r];
-            for col in 0..r {
-                s -= a[r * n + col] * x[col];
-            }
-            x[r] = s;
-        }
-        for r in (0..n).rev() {
-            let mut s = x[r];
-            for col in r + 1..n {
-                s -= a[r * n + col] * x[col];
-            }
-            let d = a[r * n + r];
-            x[r] = if d.norm() == 0.0 { ZERO } else { s / d };
-        }
+        crate::dense::lu_solve_in_place(&self.lu, &self.pivot, x);
     }
 }
 
@@ -477,17 +465,7 @@ impl Multigrid {
         for _ in 0..sweeps {
             for color in [1, 0] {
                 for j in u.j0..=u.j1 {
-                    let mut i = u.i0 + (u.i0 + j + color) % 2;
-                    while i <= u.i1 {
-                        let c = j * f.nx + i;
-                        let s = r[c] + f.neighbour_sum(z, i, j, c);
-                        z[c] = if f.flags[c] & UNIT != 0 {
-                            0.25 * s
-                        } else {
-                            s * f.inv_diag[c]
-                        };
-                        i += 2;
-                    }
+                    f.relax_span(r, z, color, j, u.i0, u.i1);
                 }
             }
         }

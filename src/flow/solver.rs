@@ -120,31 +120,12 @@ impl CoarseSolver {
             }
             return;
         }
-        let n = self.n;
         let y = &mut self.work;
         y.copy_from_slice(&level.b);
         // Compatibility: remove the mean of the continuity right-hand side over each connected
         // component of active cells.
         level.project_compatible(y);
-        let a = &self.lu;
-        for k in 0..n {
-            y.swap(k, self.pivots[k]);
-        }
-        for i in 0..n {
-            let mut s = y[i];
-            for j in 0..i {
-                s -= a[i * n + j] * y[j];
-            }
-            y[i] = s;
-        }
-        for i in (0..n).rev() {
-            let mut s = y[i];
-            for j in i + 1..n {
-                s -= a[i * n + j] * y[j];
-            }
-            let d = a[i * n + i];
-            y[i] = if d != 0.0 { s / d } else { 0.0 };
-        }
+        crate::dense::lu_solve_in_place(&self.lu, &self.pivots, y);
         level.x.copy_from_slice(y);
     }
 }

@@ -1,7 +1,7 @@
 //! Timing table of the coupled stepper: steps per second and the cost split of a step (electric
 //! solve + Maxwell stress, Stokes resistance, everything else) for 2, 3 and 8 particles at 16 and
 //! 32 cells per radius on the `"dns"` fidelity, and the default case's wall time in `"dns"` and
-//! `"dipole"`.
+//! `"dipole"`; each `"dns"` row also with `[solver] electric_warm_start`.
 //!
 //! `cargo run --release --example bench_dynamics` (a few steps per configuration, a few minutes
 //! on 2 cores); `-- --quick` only 16 cells per radius; `ACDEP_BENCH_FULL=1` also times the whole
@@ -34,10 +34,11 @@ fn layout(n: usize) -> Vec<(f64, f64, f64)> {
     }
 }
 
-fn case(n: usize, cpr: f64, fidelity: Fidelity) -> Case {
+fn case(n: usize, cpr: f64, fidelity: Fidelity, warm: bool) -> Case {
     let mut cfg = CaseConfig::default_case();
     cfg.model.fidelity = fidelity;
     cfg.domain.cells_per_radius = Some(cpr);
+    cfg.solver.electric_warm_start = warm;
     let template = cfg.particles[0].clone();
     cfg.particles = layout(n)
         .into_iter()
@@ -52,46 +53,70 @@ fn case(n: usize, cpr: f64, fidelity: Fidelity) -> Case {
     Case::new(cfg).expect("benchmark case is valid")
 }
 
+/// Set-up time, steps per second, the phase split (s) and the resistance reuses of `steps` steps.
+struct Timing {
+    setup: f64,
+    steps_per_second: f64,
+    split: [f64; 3],
+    reused: usize,
+}
+
+fn time_steps(c: Case, steps: usize) -> Timing {
+    let t0 = Instant::now();
+    let mut sim = Simulation::new(c).expect("set-up");
+    let setup = t0.elapsed().as_secs_f64();
+    let mut split = [0.0; 3];
+    let mut reused = 0;
+    let t1 = Instant::now();
+    for _ in 0..steps {
+        let r = sim.step().expect("step");
+        for (acc, s) in split.iter_mut().zip(r.seconds) {
+            *acc += s;
+        }
+        reused += (r.mobility.iterations == 0) as usize;
+    }
+    Timing {
+        setup,
+        steps_per_second: steps as f64 / t1.elapsed().as_secs_f64(),
+        split,
+        reused,
+    }
+}
+
 fn main() {
     let quick = std::env::args().any(|a| a == "--quick");
     let steps = 4;
     println!("acdep coupled stepper, dns fidelity, {steps} steps after set-up per row");
-    println!("| particles | cells/radius | grid | set-up (s) | steps/s | electric % | flow % | other % | resistance reuses |");
-    println!("|---|---|---|---|---|---|---|---|---|");
+    println!("(warm: `[solver] electric_warm_start = true`, timed right after the cold row)");
+    println!("| particles | cells/radius | grid | set-up (s) | steps/s | electric % | flow % | other % | resistance reuses | warm steps/s | warm / cold |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|");
     let cprs: &[f64] = if quick { &[16.0] } else { &[16.0, 32.0] };
     for &cpr in cprs {
         for n in [2, 3, 8] {
-            let c = case(n, cpr, Fidelity::Dns);
+            let c = case(n, cpr, Fidelity::Dns, false);
             let (nx, ny) = c.grid_cells();
-            let t0 = Instant::now();
-            let mut sim = Simulation::new(c).expect("set-up");
-            let setup = t0.elapsed().as_secs_f64();
-            let mut split = [0.0; 3];
-            let mut reused = 0;
-            let t1 = Instant::now();
-            for _ in 0..steps {
-                let r = sim.step().expect("step");
-                for (acc, s) in split.iter_mut().zip(r.seconds) {
-                    *acc += s;
-                }
-                reused += (r.mobility.iterations == 0) as usize;
-            }
-            let wall = t1.elapsed().as_secs_f64();
-            let total: f64 = split.iter().sum();
+            let cold = time_steps(c, steps);
+            let warm = time_steps(case(n, cpr, Fidelity::Dns, true), steps);
+            let total: f64 = cold.split.iter().sum();
             println!(
-                "| {n} | {cpr} | {nx}x{ny} | {setup:.2} | {:.3} | {:.0} | {:.0} | {:.0} | {reused}/{steps} |",
-                steps as f64 / wall,
-                100.0 * split[0] / total,
-                100.0 * split[1] / total,
-                100.0 * split[2] / total
+                "| {n} | {cpr} | {nx}x{ny} | {:.2} | {:.3} | {:.0} | {:.0} | {:.0} | {}/{steps} | {:.3} | {:.2} |",
+                cold.setup,
+                cold.steps_per_second,
+                100.0 * cold.split[0] / total,
+                100.0 * cold.split[1] / total,
+                100.0 * cold.split[2] / total,
+                cold.reused,
+                warm.steps_per_second,
+                warm.steps_per_second / cold.steps_per_second
             );
         }
     }
     // The default case to t = 0.5 s.
-    let run = |fidelity: Fidelity, interactions: DipoleInteractions| {
+    let run = |fidelity: Fidelity, interactions: DipoleInteractions, warm: bool| {
         let mut cfg = CaseConfig::default_case();
         cfg.model.fidelity = fidelity;
         cfg.model.dipole_interactions = interactions;
+        cfg.solver.electric_warm_start = warm;
         let t0 = Instant::now();
         let mut sim = Simulation::new(Case::new(cfg).unwrap()).unwrap();
         let mut aligned = None;
@@ -107,7 +132,7 @@ fn main() {
         ("dipole", DipoleInteractions::Isolated),
         ("dipole with box corrections", DipoleInteractions::Box),
     ] {
-        let (wall, steps, aligned) = run(Fidelity::Dipole, interactions);
+        let (wall, steps, aligned) = run(Fidelity::Dipole, interactions, false);
         println!(
             "default case, {label}: {wall:.3} s wall for 0.5 s ({steps} steps); within 2 deg of 90 at t = {:.4} s after {:.3} s wall",
             aligned.map_or(f64::NAN, |a| a.0),
@@ -115,11 +140,13 @@ fn main() {
         );
     }
     if std::env::var("ACDEP_BENCH_FULL").is_ok_and(|v| v == "1") {
-        let (wall, steps, aligned) = run(Fidelity::Dns, DipoleInteractions::Isolated);
-        println!(
-            "default case, dns: {wall:.1} s wall for 0.5 s ({steps} steps); within 2 deg of 90 at t = {:.4} s after {:.1} s wall",
-            aligned.map_or(f64::NAN, |a| a.0),
-            aligned.map_or(f64::NAN, |a| a.1)
-        );
+        for (label, warm) in [("dns", false), ("dns, electric warm start", true)] {
+            let (wall, steps, aligned) = run(Fidelity::Dns, DipoleInteractions::Isolated, warm);
+            println!(
+                "default case, {label}: {wall:.1} s wall for 0.5 s ({steps} steps); within 2 deg of 90 at t = {:.4} s after {:.1} s wall",
+                aligned.map_or(f64::NAN, |a| a.0),
+                aligned.map_or(f64::NAN, |a| a.1)
+            );
+        }
     }
 }

@@ -208,6 +208,17 @@ pub struct SolverConfig {
     /// Largest internal step (s); none by default.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_step: Option<f64>,
+    /// `"dns"`: start each electric solve from the last solution instead of from zero. About
+    /// half the electric cost per step (3 iterations instead of 5 at the default steps), but the
+    /// loads then depend on the path at the level of the solver tolerance, and that error
+    /// accumulates: a mirror-symmetric pair is off symmetry by 1.4e-7 of its half-separation
+    /// after three steps, against 4e-9 with cold starts (`docs/dynamics.md`). Off by default.
+    #[serde(default, skip_serializing_if = "is_false")]
+    pub electric_warm_start: bool,
+}
+
+fn is_false(v: &bool) -> bool {
+    !*v
 }
 
 fn default_tolerance() -> f64 {
@@ -232,6 +243,7 @@ impl Default for SolverConfig {
             max_displacement_cells: default_max_displacement(),
             max_gap_fraction: default_max_gap_fraction(),
             max_step: None,
+            electric_warm_start: false,
         }
     }
 }

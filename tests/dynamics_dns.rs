@@ -195,7 +195,14 @@ fn dns_and_dipole_rotation_rates_differ_by_the_wall_and_interaction_factors() {
 
 #[test]
 fn dns_save_restore_and_clone_continue_bit_identically() {
-    let cfg = pair_case(PLUS, MINUS, 3.0, 45.0, 6.0, Fidelity::Dns);
+    for warm in [false, true] {
+        let mut cfg = pair_case(PLUS, MINUS, 3.0, 45.0, 6.0, Fidelity::Dns);
+        cfg.solver.electric_warm_start = warm;
+        save_restore_and_clone_of(cfg);
+    }
+}
+
+fn save_restore_and_clone_of(cfg: CaseConfig) {
     let mut a = Simulation::new(Case::new(cfg.clone()).unwrap()).unwrap();
     for _ in 0..3 {
         a.step().unwrap();
@@ -243,6 +250,37 @@ fn dns_zero_amplitude_means_no_motion_and_mirror_symmetry_holds() {
         assert!(ex.abs() < 1e-7 && ey.abs() < 1e-7, "{ex} {ey}");
         assert!(sim.min_gap() > 0.0);
     }
+}
+
+/// `[solver] electric_warm_start`: the same trajectory as cold starts to the solver tolerance,
+/// for fewer electric iterations. Measured at 8 cells per radius over 7.5 ms (20 steps): the
+/// positions agree to 1.1e-7 of the separation (the solves stop at a relative residual of 1e-8;
+/// the discretisation error is ~1e-2); cold solves take 5 iterations, warm ones 3.5 on average
+/// (a ratio of 0.69).
+#[test]
+fn electric_warm_starts_follow_the_cold_trajectory_for_fewer_iterations() {
+    let run = |warm: bool| {
+        let mut cfg = pair_case(PLUS, PLUS, 3.0, 45.0, 8.0, Fidelity::Dns);
+        cfg.solver.electric_warm_start = warm;
+        let mut sim = Simulation::new(Case::new(cfg).unwrap()).unwrap();
+        let mut iterations = 0;
+        sim.advance_to_with(7.5e-3, |_, r| iterations += r.potential.iterations)
+            .unwrap();
+        (sim.particles().to_vec(), iterations)
+    };
+    let (cold, it_cold) = run(false);
+    let (warm, it_warm) = run(true);
+    let scale = (cold[1].x - cold[0].x).hypot(cold[1].y - cold[0].y);
+    eprintln!("electric iterations cold {it_cold} warm {it_warm}");
+    for (c, w) in cold.iter().zip(&warm) {
+        let dev = (c.x - w.x).hypot(c.y - w.y) / scale;
+        eprintln!("position deviation / separation {dev:e}");
+        assert!(dev < 1e-6, "{dev}");
+    }
+    assert!(
+        (it_warm as f64) < 0.8 * it_cold as f64,
+        "{it_warm} vs {it_cold}"
+    );
 }
 
 /// Time for the pair angle of the default case to go from 45 degrees to within 5 degrees of its

@@ -180,6 +180,39 @@ fn warm_start_and_determinism() {
     assert!(s.potential() == t.potential());
 }
 
+/// A warm start handed to a fresh solver (`warm_start` -> `set_warm_start`, as the dynamics'
+/// saved states do) continues bit-identically; malformed ones are rejected.
+#[test]
+fn a_transplanted_warm_start_continues_bit_identically() {
+    let p = |dx: f64| {
+        [
+            Circle::new(Vector2::new(-1.5 + dx, 0.2), 1.0),
+            Circle::new(Vector2::new(1.5, -0.2), 1.0),
+        ]
+    };
+    let r = [C::new(3.0, 0.0), C::new(0.2, -0.5)];
+    let mut s = box_solver(8);
+    assert!(s.warm_start().is_none());
+    s.solve(&p(0.0), &r, 1e-8, 300).unwrap();
+    let saved = s.warm_start().unwrap().to_vec();
+    let mut t = box_solver(8);
+    assert!(t.set_warm_start(Some(&saved[1..])).is_err());
+    let mut bad = saved.clone();
+    bad[7].im = f64::INFINITY;
+    assert!(t.set_warm_start(Some(&bad)).is_err());
+    assert!(
+        t.warm_start().is_none(),
+        "a rejected warm start leaves the solver cold"
+    );
+    t.set_warm_start(Some(&saved)).unwrap();
+    let a = s.solve(&p(0.01), &r, 1e-8, 300).unwrap();
+    let b = t.solve(&p(0.01), &r, 1e-8, 300).unwrap();
+    assert_eq!(a.iterations, b.iterations);
+    assert!(s.potential() == t.potential());
+    t.set_warm_start(None).unwrap();
+    assert!(t.warm_start().is_none());
+}
+
 #[test]
 fn bad_input_is_an_error_not_a_panic() {
     let mut s = box_solver(4);

@@ -221,6 +221,8 @@ struct Physics {
     materials: Vec<Material>,
     contact: ContactModel,
     electric_tolerance: f64,
+    /// Start each electric solve from the last solution (`[solver] electric_warm_start`).
+    electric_warm_start: bool,
     stokes_tolerance: f64,
     max_iterations: usize,
     /// CM factors at `cm_frequency`.
@@ -309,6 +311,7 @@ impl Physics {
             materials,
             contact,
             electric_tolerance: cfg.solver.electric_tolerance,
+            electric_warm_start: cfg.solver.electric_warm_start,
             stokes_tolerance: cfg.solver.stokes_tolerance,
             max_iterations: cfg.solver.max_iterations,
             cm: vec![Complex::new(0.0, 0.0); n],
@@ -386,14 +389,29 @@ impl Physics {
                     return Ok(SolveStats::default());
                 }
                 dns.solved = false;
-                // Cold start: the loads are then a function of the configuration alone.
-                dns.electric.reset();
-                let stats = dns.electric.solve(
+                // By default a cold start: the loads are then a function of the configuration
+                // alone. With `electric_warm_start`, the last solution is the initial guess: the
+                // particles have moved a fraction of a grid spacing since, so the iterations only
+                // correct the field near the moved interfaces. A new frequency changes every
+                // permittivity ratio, and the old potential is then no better a guess than zero.
+                // The warm start is part of the saved state, so restored runs stay bit-identical.
+                if !self.electric_warm_start
+                    || dns.solved_frequency.to_bits() != frequency.to_bits()
+                {
+                    dns.electric.reset();
+                }
+                let stats = match dns.electric.solve(
                     &self.circles,
                     &dns.ratio,
                     self.electric_tolerance,
                     self.max_iterations,
-                )?;
+                ) {
+                    Ok(stats) => stats,
+                    Err(e) => {
+                        dns.electric.reset();
+                        return Err(e);
+                    }
+                };
                 dns.electric.dep_loads(&self.circles, &mut dns.loads);
                 dns.solved_pos.copy_from_slice(pos);
                 dns.solved_frequency = frequency;
@@ -1046,8 +1064,10 @@ impl Simulation {
     /// process, into a simulation of the same case and acdep version) and continuing gives results
     /// bit-identical to an uninterrupted run. It holds the time, step count, field, positions,
     /// angles, the loads and velocities, the resistance and contact-stiffness matrices in use, the
-    /// integrator history, and (`"dns"`) the cached resistance matrix with its reuse data. The
-    /// electric and Stokes solvers always start from zero, so they carry no hidden state.
+    /// integrator history, and (`"dns"`) the cached resistance matrix with its reuse data and,
+    /// with `[solver] electric_warm_start`, the last electric solution (the next solve's initial
+    /// guess) and its loads. Cold electric solves and the Stokes solves start from zero, so they
+    /// carry no hidden state.
     pub fn save_state(&self) -> Vec<u8> {
         let mut w = state::Writer::with_header(self.fingerprint);
         w.f64(self.time);
@@ -1070,6 +1090,23 @@ impl Simulation {
                 w.f64s(dns.resistance.as_slice());
                 w.vec2s(&dns.resistance_pos);
                 w.f64s(&dns.resistance_radius);
+                // The electric solution, only with warm starts: a cold start recomputes it
+                // identically from the configuration.
+                let warm = match dns.electric.warm_start() {
+                    Some(phi) if self.physics.electric_warm_start && dns.solved => Some(phi),
+                    _ => None,
+                };
+                w.bool(warm.is_some());
+                if let Some(phi) = warm {
+                    w.vec2s(&dns.solved_pos);
+                    w.f64(dns.solved_frequency);
+                    for l in &dns.loads {
+                        w.f64(l.force.x);
+                        w.f64(l.force.y);
+                        w.f64(l.torque);
+                    }
+                    w.complexes(phi);
+                }
             }
         }
         w.bytes
@@ -1104,7 +1141,7 @@ impl Simulation {
         let mut dns_parts = None;
         match (&self.physics.model, tag) {
             (Model::Dipole { .. }, 0) => {}
-            (Model::Dns(_), 1) => {
+            (Model::Dns(dns), 1) => {
                 let valid = r.bool()?;
                 let mut m = DMatrix::zeros(3 * n, 3 * n);
                 r.f64s(m.as_mut_slice())?;
@@ -1112,7 +1149,38 @@ impl Simulation {
                 r.vec2s(&mut p)?;
                 let mut radius = vec![0.0; n];
                 r.f64s(&mut radius)?;
-                dns_parts = Some((valid, m, p, radius));
+                let electric = if r.bool()? {
+                    let mut solved_pos = vec![Vector2::zeros(); n];
+                    r.vec2s(&mut solved_pos)?;
+                    let solved_frequency = r.f64()?;
+                    let mut loads = vec![DepLoad::default(); n];
+                    for l in &mut loads {
+                        l.force = Vector2::new(r.f64()?, r.f64()?);
+                        l.torque = r.f64()?;
+                    }
+                    let mut phi = vec![Complex::new(0.0, 0.0); dns.electric.potential().len()];
+                    r.complexes(&mut phi)?;
+                    if phi.iter().any(|v| !(v.re.is_finite() && v.im.is_finite())) {
+                        return Err(Error::State(
+                            "saved state holds a non-finite potential".into(),
+                        ));
+                    }
+                    Some(SavedElectric {
+                        solved_pos,
+                        solved_frequency,
+                        loads,
+                        phi,
+                    })
+                } else {
+                    None
+                };
+                dns_parts = Some(DnsParts {
+                    resistance_valid: valid,
+                    resistance: m,
+                    resistance_pos: p,
+                    resistance_radius: radius,
+                    electric,
+                });
             }
             _ => return Err(Error::State("saved state is of another fidelity".into())),
         }
@@ -1131,19 +1199,50 @@ impl Simulation {
         self.angle = angle;
         self.loads = loads;
         self.history = history;
-        if let (Model::Dns(dns), Some((valid, m, p, radius))) = (&mut self.physics.model, dns_parts)
-        {
-            dns.resistance_valid = valid;
-            dns.resistance = m;
-            dns.resistance_pos = p;
-            dns.resistance_radius = radius;
-            // The electric solution is recomputed (from zero, so identically) when next needed.
-            dns.solved = false;
+        if let (Model::Dns(dns), Some(parts)) = (&mut self.physics.model, dns_parts) {
+            dns.resistance_valid = parts.resistance_valid;
+            dns.resistance = parts.resistance;
+            dns.resistance_pos = parts.resistance_pos;
+            dns.resistance_radius = parts.resistance_radius;
+            match parts.electric {
+                Some(e) => {
+                    dns.electric
+                        .set_warm_start(Some(&e.phi))
+                        .expect("a saved potential of the grid's length with finite values");
+                    dns.solved = true;
+                    dns.solved_pos = e.solved_pos;
+                    dns.solved_frequency = e.solved_frequency;
+                    dns.loads = e.loads;
+                }
+                None => {
+                    // Recomputed (from zero, so identically) when next needed.
+                    dns.electric.reset();
+                    dns.solved = false;
+                }
+            }
         }
         self.physics.set_frequency(self.field.frequency);
         self.refresh_outputs();
         Ok(())
     }
+}
+
+/// The `"dns"` part of a saved state, read and checked before any of it is committed.
+struct DnsParts {
+    resistance_valid: bool,
+    resistance: DMatrix<f64>,
+    resistance_pos: Vec<Vector2<f64>>,
+    resistance_radius: Vec<f64>,
+    /// Present with `electric_warm_start` after a solve.
+    electric: Option<SavedElectric>,
+}
+
+/// The last electric solution of a warm-started `"dns"` simulation.
+struct SavedElectric {
+    solved_pos: Vec<Vector2<f64>>,
+    solved_frequency: f64,
+    loads: Vec<DepLoad>,
+    phi: Vec<Complex<f64>>,
 }
 
 fn write_loads(w: &mut state::Writer, l: &Loads) {

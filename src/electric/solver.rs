@@ -502,6 +502,41 @@ impl ElectricSolver {
         self.solved = false;
     }
 
+    /// The potential the next solve starts from (the last solution), or `None` when it starts
+    /// from zero (a new solver, after [`ElectricSolver::reset`], or after a solve that produced a
+    /// non-finite value). With
+    /// [`ElectricSolver::set_warm_start`] it makes a solver's history savable: a solver given the
+    /// same warm start and the same particles returns bit-identical results.
+    pub fn warm_start(&self) -> Option<&[C64]> {
+        self.solved.then_some(&self.phi[..])
+    }
+
+    /// Sets the potential the next solve starts from: `Some(phi)` (cell values, index `j nx + i`,
+    /// as returned by [`ElectricSolver::warm_start`] or [`ElectricSolver::potential`]), or `None`
+    /// for a cold start. A potential of the wrong length or with a non-finite value is rejected
+    /// and leaves the solver unchanged.
+    pub fn set_warm_start(&mut self, phi: Option<&[C64]>) -> Result<()> {
+        let Some(phi) = phi else {
+            self.reset();
+            return Ok(());
+        };
+        if phi.len() != self.phi.len() {
+            return Err(Error::State(format!(
+                "a warm start of {} cells for a grid of {} cells",
+                phi.len(),
+                self.phi.len()
+            )));
+        }
+        if phi.iter().any(|v| !(v.re.is_finite() && v.im.is_finite())) {
+            return Err(Error::State(
+                "a warm start with a non-finite potential value".into(),
+            ));
+        }
+        self.phi.copy_from_slice(phi);
+        self.solved = true;
+        Ok(())
+    }
+
     /// Applies the discrete operator once to the current potential (for work-unit benchmarks).
     pub fn apply_operator_once(&mut self) {
         self.residual_into(7);

@@ -138,6 +138,40 @@ impl Level {
         }
     }
 
+    /// `y = A5 x` on the cells `i0..=i1` of row `j`, with the arithmetic of
+    /// [`apply_five_point`](super::assembly::apply_five_point) (same operations in the same
+    /// order; on [`UNIT`] cells the unit coefficients are not loaded, which changes no value).
+    #[inline]
+    fn apply_span(&self, x: &[C64], y: &mut [C64], j: usize, i0: usize, i1: usize) {
+        let (nx, ny) = (self.nx, self.ny);
+        let row = j * nx;
+        let fxr = j * (nx + 1);
+        for i in i0..=i1 {
+            let c = row + i;
+            let xc = x[c];
+            if self.flags[c] & UNIT != 0 {
+                y[c] = 4.0 * xc - x[c - 1] - x[c + 1] - x[c - nx] - x[c + nx];
+                continue;
+            }
+            let (aw, ae) = (self.ax[fxr + i], self.ax[fxr + i + 1]);
+            let (as_, an) = (self.ay[c], self.ay[c + nx]);
+            let mut v = (aw + ae + as_ + an) * xc;
+            if i > 0 {
+                v -= aw * x[c - 1];
+            }
+            if i + 1 < nx {
+                v -= ae * x[c + 1];
+            }
+            if j > 0 {
+                v -= as_ * x[c - nx];
+            }
+            if j + 1 < ny {
+                v -= an * x[c + nx];
+            }
+            y[c] = v;
+        }
+    }
+
     /// First half-sweep from a zero guess on the red cells (`(i + j)` even) of row `j`:
     /// `x = D^-1 b`, no neighbours.
     #[inline]
@@ -392,9 +426,21 @@ impl Multigrid {
     /// are restricted; on the way up the black half-sweep overwrites the black values, so the
     /// coarse correction is prolonged to the red cells only.
     pub fn apply(&mut self, r: &[C64], z: &mut [C64]) {
+        self.cycle(r, z, None);
+    }
+
+    /// The cycle of [`apply`](Self::apply); with `Some(y)`, also `y = A5 z` (fine level),
+    /// computed in the last pass of the post-smoothing, rows lagging behind the smoothing.
+    fn cycle(&mut self, r: &[C64], z: &mut [C64], mut y: Option<&mut [C64]>) {
         let last = self.levels.len() - 1;
         if last == 0 {
             self.coarsest(r, z);
+            if let Some(y) = y {
+                let f = &self.levels[0];
+                for j in 0..f.ny {
+                    f.apply_span(z, y, j, 0, f.nx - 1);
+                }
+            }
             return;
         }
         for l in 0..last {
@@ -420,10 +466,10 @@ impl Multigrid {
             let (fine, coarse) = self.levels.split_at_mut(l + 1);
             let (f, c) = (&mut fine[l], &coarse[0]);
             if l == 0 {
-                prolong_post_smooth(f, r, z, c, self.mirror_x, self.mirror_y);
+                prolong_post_smooth(f, r, z, c, self.mirror_x, self.mirror_y, y.take());
             } else {
                 let (mut x, b) = (std::mem::take(&mut f.x), std::mem::take(&mut f.b));
-                prolong_post_smooth(f, &b, &mut x, c, self.mirror_x, self.mirror_y);
+                prolong_post_smooth(f, &b, &mut x, c, self.mirror_x, self.mirror_y, None);
                 (f.x, f.b) = (x, b);
             }
         }
@@ -452,6 +498,30 @@ impl Multigrid {
         let f = &self.levels[0];
         for u in &self.local {
             Self::sweep_box(f, *u, r, z, LOCAL_SWEEPS);
+        }
+    }
+
+    /// `z = M' r` as [`apply_with_local_sweeps`](Self::apply_with_local_sweeps) and `y = A5 z`
+    /// (the 5-point part of the fine operator), with the values of
+    /// [`apply_five_point`](super::assembly::apply_five_point): computed in the last pass of
+    /// the cycle, then again over each swept box and one cell around it. Saves most of the
+    /// separate pass of the operator over `z` and the face coefficients.
+    pub fn apply_with_local_sweeps_and_operator(
+        &mut self,
+        r: &[C64],
+        z: &mut [C64],
+        y: &mut [C64],
+    ) {
+        self.cycle(r, z, Some(y));
+        let f = &self.levels[0];
+        for u in &self.local {
+            Self::sweep_box(f, *u, r, z, LOCAL_SWEEPS);
+        }
+        for u in &self.local {
+            let v = u.grown(1, f.nx, f.ny);
+            for j in v.j0..=v.j1 {
+                f.apply_span(z, y, j, v.i0, v.i1);
+            }
         }
     }
 
@@ -542,17 +612,35 @@ fn restrict_red_row(f: &Level, x: &[C64], jf: usize, c: &mut Level, mx: f64, my:
 /// Coarse correction prolonged to the red cells, then post-smoothing black then red (the
 /// black half-sweep does not read the black values, so their correction is not needed).
 /// One pass over the rows: prolongation to row `j`, black row `j - 1`, red row `j - 2`.
-fn prolong_post_smooth(f: &Level, b: &[C64], x: &mut [C64], c: &Level, mx: f64, my: f64) {
+///
+/// With `Some(y)`, also `y = A5 x` for the final `x`, row `j - 3` (whose neighbour rows are then
+/// final), so the operator application that follows the preconditioner in the Krylov loop reads
+/// `x` while it is still in cache.
+fn prolong_post_smooth(
+    f: &Level,
+    b: &[C64],
+    x: &mut [C64],
+    c: &Level,
+    mx: f64,
+    my: f64,
+    mut y: Option<&mut [C64]>,
+) {
     let ny = f.ny;
-    for j in 0..ny + 2 {
+    let lag = if y.is_some() { 3 } else { 2 };
+    for j in 0..ny + lag {
         if j < ny {
             prolong_red_row(f, x, j, c, mx, my);
         }
         if (1..=ny).contains(&j) {
             f.relax_row(b, x, 1, j - 1);
         }
-        if j >= 2 {
+        if (2..ny + 2).contains(&j) {
             f.relax_row(b, x, 0, j - 2);
+        }
+        if let Some(y) = y.as_deref_mut() {
+            if j >= 3 {
+                f.apply_span(x, y, j - 3, 0, f.nx - 1);
+            }
         }
     }
 }

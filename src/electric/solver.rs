@@ -450,8 +450,9 @@ impl ElectricSolver {
             for k in 0..p.len() {
                 p[k] = r[k] + beta * (p[k] - omega * v[k]);
             }
-            self.mg.apply_with_local_sweeps(p, p_hat);
-            self.disc.apply(p_hat, v);
+            // v = A p_hat: the 5-point part fused into the preconditioner's last pass.
+            self.mg.apply_with_local_sweeps_and_operator(p, p_hat, v);
+            self.disc.apply_corrections(p_hat, v);
             let rv = dot_c(r_hat, v);
             if rv.norm() == 0.0 {
                 break;
@@ -468,8 +469,8 @@ impl ElectricSolver {
             if res <= tol {
                 break;
             }
-            self.mg.apply_with_local_sweeps(r, s_hat);
-            self.disc.apply(s_hat, t);
+            self.mg.apply_with_local_sweeps_and_operator(r, s_hat, t);
+            self.disc.apply_corrections(s_hat, t);
             let (mut tt, mut tr) = (0.0, ZERO);
             for k in 0..t.len() {
                 tt += t[k].norm_sqr();

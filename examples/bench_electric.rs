@@ -14,9 +14,10 @@
 //! A second table splits the cost: a full set-up (assembly of
 //! the fine operator on every face, whole multigrid hierarchy), the incremental set-up of a warm
 //! re-solve (faces and coarse operators near the old and new positions only), one symmetric
-//! V(1,1) cycle (the COCG preconditioner), one application of the BiCGStab preconditioner (V(1,2)
-//! cycle and local sweeps around the particles), one vector update and one inner product, each
-//! in work units.
+//! V(1,1) cycle (the COCG preconditioner), one application of the BiCGStab preconditioner
+//! (V(1,1) on the finest level, V(1,3) on the coarse ones, local sweeps around the particles)
+//! together with the operator applied to its result (fused into the cycle's last pass, as in
+//! the Krylov loop), one vector update and one inner product, each in work units.
 //!
 //! Run with `cargo run --release --example bench_electric`.
 
@@ -92,7 +93,7 @@ fn main() {
             // Interleaved: every repetition times all batches back to back, so a burst of load
             // hits them alike; the minimum of each over the repetitions is reported.
             // Times: operator, cold, cold with full set-up, warm, full set-up, warm set-up,
-            // V(1,1) cycle, BiCGStab preconditioner, vector update, inner product.
+            // V(1,1) cycle, BiCGStab preconditioner with the operator, vector update, inner product.
             let mut t = [f64::INFINITY; 10];
             // Operator, vector update and inner product: batches of about 2 ms.
             let reps = (500_000 / (n * n)).max(1) * 4;
@@ -156,7 +157,7 @@ fn main() {
     println!();
     println!("Cost split in WU (set-up = assembly, hierarchy, right-hand side; warm set-up = incremental, after a 1% move):");
     println!();
-    println!("| cells | particles | full set-up | warm set-up | V(1,1) cycle | BiCGStab preconditioner | vector update | inner product |");
+    println!("| cells | particles | full set-up | warm set-up | V(1,1) cycle | BiCGStab preconditioner + operator | vector update | inner product |");
     println!("|---|---|---|---|---|---|---|---|");
     for row in split {
         println!("{row}");

@@ -334,6 +334,14 @@ pub struct Multigrid {
 /// K = 0.5 unchanged at 5; one sweep gave 8 / 11, two 7 / 10 (1e4).
 const LOCAL_SWEEPS: usize = 3;
 
+/// Extra post-smoothing sweeps on the coarse levels (not the finest) of the BiCGStab
+/// preconditioner: V(1,1) on the finest level, V(1,1 + COARSE_EXTRA_SWEEPS) below it. Measured
+/// (cold / warm iterations at 256^2, 512^2, 1024^2), 0 extra: ratio 1e4 6/8/9 cold, ratio 1e-4
+/// 6/7/7, K = 0.5 warm 3; 1 extra: 6/7/7, 6/6/6, 3; 2 extra (default): 6/7/7, 6/6/6, 2;
+/// 3 and 4 extra: no further iteration saved. Each extra sweep costs about a sixth of a fine
+/// sweep over all coarse levels together.
+const COARSE_EXTRA_SWEEPS: usize = 2;
+
 /// Coarsening stops at a level of at most this many cells.
 const COARSEST_CELLS: usize = 64;
 /// The coarsest level is solved exactly (dense LU) up to this many cells, otherwise (very
@@ -426,12 +434,12 @@ impl Multigrid {
     /// are restricted; on the way up the black half-sweep overwrites the black values, so the
     /// coarse correction is prolonged to the red cells only.
     pub fn apply(&mut self, r: &[C64], z: &mut [C64]) {
-        self.cycle(r, z, None);
+        self.cycle(r, z, None, false);
     }
 
     /// The cycle of [`apply`](Self::apply); with `Some(y)`, also `y = A5 z` (fine level),
     /// computed in the last pass of the post-smoothing, rows lagging behind the smoothing.
-    fn cycle(&mut self, r: &[C64], z: &mut [C64], mut y: Option<&mut [C64]>) {
+    fn cycle(&mut self, r: &[C64], z: &mut [C64], mut y: Option<&mut [C64]>, coarse_extra: bool) {
         let last = self.levels.len() - 1;
         if last == 0 {
             self.coarsest(r, z);
@@ -466,10 +474,19 @@ impl Multigrid {
             let (fine, coarse) = self.levels.split_at_mut(l + 1);
             let (f, c) = (&mut fine[l], &coarse[0]);
             if l == 0 {
-                prolong_post_smooth(f, r, z, c, self.mirror_x, self.mirror_y, y.take());
+                prolong_post_smooth(f, r, z, c, (self.mirror_x, self.mirror_y), 0, y.take());
             } else {
                 let (mut x, b) = (std::mem::take(&mut f.x), std::mem::take(&mut f.b));
-                prolong_post_smooth(f, &b, &mut x, c, self.mirror_x, self.mirror_y, None);
+                let extra = if coarse_extra { COARSE_EXTRA_SWEEPS } else { 0 };
+                prolong_post_smooth(
+                    f,
+                    &b,
+                    &mut x,
+                    c,
+                    (self.mirror_x, self.mirror_y),
+                    extra,
+                    None,
+                );
                 (f.x, f.b) = (x, b);
             }
         }
@@ -482,19 +499,22 @@ impl Multigrid {
         self.local.extend_from_slice(regions);
     }
 
-    /// `z = M' r`: the V-cycle of [`apply`](Self::apply) followed by `LOCAL_SWEEPS` (3)
-    /// black-red Gauss-Seidel sweeps on the finest level over the box of each particle.
+    /// `z = M' r`: the V-cycle of [`apply`](Self::apply) with [`COARSE_EXTRA_SWEEPS`] (2) more
+    /// post-smoothing sweeps on every coarse level (V(1,1) on the finest, V(1,3) below), followed
+    /// by `LOCAL_SWEEPS` (3) black-red Gauss-Seidel sweeps on the finest level over the box of
+    /// each particle.
     ///
-    /// (A second post-smoothing sweep on every level, V(1,2), saved a BiCGStab iteration in most
-    /// cases, but the solves it ends are less mirror-symmetric at a similar final residual
-    /// (about 5e-9 instead of 3e-9): the mirror defect of the DNS pair in `tests/dynamics_dns.rs`
-    /// grew from 5e-9 to 1e-7 after five steps, over that test's limit. Not kept.) Where the
-    /// permittivity jumps by orders of magnitude the geometric coarse grids represent a particle
-    /// only roughly once their cells approach its size; the extra sweeps, over a few per cent
-    /// of the cells, remove most of the error that this leaves next to and inside the particle.
-    /// Not symmetric (for BiCGStab, not COCG).
+    /// (A second post-smoothing sweep on every level including the finest, V(1,2), saved a
+    /// BiCGStab iteration in most cases, but the solves it ends are less mirror-symmetric at a
+    /// similar final residual: the mirror defect of the DNS pair in `tests/dynamics_dns.rs` grew
+    /// from 5e-9 to 1e-7 after five steps, over that test's limit. Not kept. The extra sweeps on
+    /// the coarse levels only cost a fraction of a fine sweep and leave that defect at 3e-9.)
+    /// Where the permittivity jumps by orders of magnitude the geometric coarse grids represent
+    /// a particle only roughly once their cells approach its size; the extra sweeps, over a few
+    /// per cent of the cells, remove most of the error that this leaves next to and inside the
+    /// particle. Not symmetric (for BiCGStab, not COCG).
     pub fn apply_with_local_sweeps(&mut self, r: &[C64], z: &mut [C64]) {
-        self.apply(r, z);
+        self.cycle(r, z, None, true);
         let f = &self.levels[0];
         for u in &self.local {
             Self::sweep_box(f, *u, r, z, LOCAL_SWEEPS);
@@ -512,7 +532,7 @@ impl Multigrid {
         z: &mut [C64],
         y: &mut [C64],
     ) {
-        self.cycle(r, z, Some(y));
+        self.cycle(r, z, Some(y), true);
         let f = &self.levels[0];
         for u in &self.local {
             Self::sweep_box(f, *u, r, z, LOCAL_SWEEPS);
@@ -621,25 +641,30 @@ fn prolong_post_smooth(
     b: &[C64],
     x: &mut [C64],
     c: &Level,
-    mx: f64,
-    my: f64,
+    (mx, my): (f64, f64),
+    extra: usize,
     mut y: Option<&mut [C64]>,
 ) {
     let ny = f.ny;
-    let lag = if y.is_some() { 3 } else { 2 };
+    // Sweep `s` (0 the first) relaxes black row `j - 1 - 2s` and red row `j - 2 - 2s`.
+    let sweeps = 1 + extra;
+    let lag = 2 * sweeps + usize::from(y.is_some());
     for j in 0..ny + lag {
         if j < ny {
             prolong_red_row(f, x, j, c, mx, my);
         }
-        if (1..=ny).contains(&j) {
-            f.relax_row(b, x, 1, j - 1);
-        }
-        if (2..ny + 2).contains(&j) {
-            f.relax_row(b, x, 0, j - 2);
+        for s in 0..sweeps {
+            let (black, red) = (1 + 2 * s, 2 + 2 * s);
+            if (black..ny + black).contains(&j) {
+                f.relax_row(b, x, 1, j - black);
+            }
+            if (red..ny + red).contains(&j) {
+                f.relax_row(b, x, 0, j - red);
+            }
         }
         if let Some(y) = y.as_deref_mut() {
-            if j >= 3 {
-                f.apply_span(x, y, j - 3, 0, f.nx - 1);
+            if j > 2 * sweeps {
+                f.apply_span(x, y, j - 2 * sweeps - 1, 0, f.nx - 1);
             }
         }
     }

@@ -414,23 +414,30 @@ impl ElectricSolver {
 
     fn bicgstab(&mut self, b_norm: f64, tol: f64, max_it: usize) -> SolveStats {
         // work: 0 r (on entry: the initial residual), 1 r_hat, 2 p, 3 v, 4 p_hat, 5 s_hat, 6 t
-        let mut res = norm(&self.work[0]) / b_norm;
+        let [r, r_hat, p, v, p_hat, s_hat, t, _] = &mut self.work;
+        let phi = &mut self.phi;
+        // r_hat = r_0, and r_hat^H r_0 = ||r_0||^2 (the imaginary part of conj(a) a is exactly 0).
+        let mut rr = 0.0;
+        for (h, x) in r_hat.iter_mut().zip(r.iter()) {
+            *h = *x;
+            rr += x.norm_sqr();
+        }
+        let mut res = rr.sqrt() / b_norm;
         if res <= tol {
             return SolveStats {
                 iterations: 0,
                 relative_residual: res,
             };
         }
-        let [r, r_hat, p, v, p_hat, s_hat, t, _] = &mut self.work;
-        let phi = &mut self.phi;
-        r_hat.copy_from_slice(r);
-        p.iter_mut().for_each(|x| *x = ZERO);
-        v.iter_mut().for_each(|x| *x = ZERO);
         let one = C64::new(1.0, 0.0);
         let (mut rho, mut alpha, mut omega) = (one, one, one);
         // The vector updates are fused with the inner products that follow them (one pass
         // each): the arithmetic is that of separate passes, in the same order.
-        let mut rho_new = dot_c(r_hat, r);
+        let mut rho_new = C64::new(rr, 0.0);
+        // Iterations since the (re)start: the first direction is p = r = r_hat (p and v start
+        // at zero, so the update `p = r + beta (p - omega v)` is not needed), the second is
+        // formed from r_hat.
+        let mut fresh = 0;
         let mut it = 0;
         while it < max_it {
             it += 1;
@@ -440,33 +447,48 @@ impl ElectricSolver {
                 rho = one;
                 alpha = one;
                 omega = one;
-                p.iter_mut().for_each(|x| *x = ZERO);
-                v.iter_mut().for_each(|x| *x = ZERO);
+                fresh = 0;
                 rho_new = dot_c(r_hat, r);
                 continue;
             }
             let beta = (rho_new / rho) * (alpha / omega);
             rho = rho_new;
-            for k in 0..p.len() {
-                p[k] = r[k] + beta * (p[k] - omega * v[k]);
-            }
+            let direction: &[C64] = match fresh {
+                0 => r_hat,
+                1 => {
+                    for k in 0..p.len() {
+                        p[k] = r[k] + beta * (r_hat[k] - omega * v[k]);
+                    }
+                    p
+                }
+                _ => {
+                    for k in 0..p.len() {
+                        p[k] = r[k] + beta * (p[k] - omega * v[k]);
+                    }
+                    p
+                }
+            };
+            fresh += 1;
             // v = A p_hat: the 5-point part fused into the preconditioner's last pass.
-            self.mg.apply_with_local_sweeps_and_operator(p, p_hat, v);
+            self.mg
+                .apply_with_local_sweeps_and_operator(direction, p_hat, v);
             self.disc.apply_corrections(p_hat, v);
             let rv = dot_c(r_hat, v);
             if rv.norm() == 0.0 {
                 break;
             }
             alpha = rho / rv;
-            // s overwrites r.
+            // s overwrites r; phi += alpha p_hat is deferred to the second update.
             let mut rr = 0.0;
             for k in 0..r.len() {
                 r[k] -= alpha * v[k];
-                phi[k] += alpha * p_hat[k];
                 rr += r[k].norm_sqr();
             }
             res = rr.sqrt() / b_norm;
             if res <= tol {
+                for k in 0..phi.len() {
+                    phi[k] += alpha * p_hat[k];
+                }
                 break;
             }
             self.mg.apply_with_local_sweeps_and_operator(r, s_hat, t);
@@ -479,7 +501,7 @@ impl ElectricSolver {
             omega = if tt > 0.0 { tr / tt } else { ZERO };
             let (mut rr, mut hr) = (0.0, ZERO);
             for k in 0..r.len() {
-                phi[k] += omega * s_hat[k];
+                phi[k] = (phi[k] + alpha * p_hat[k]) + omega * s_hat[k];
                 r[k] -= omega * t[k];
                 rr += r[k].norm_sqr();
                 hr += r_hat[k].conj() * r[k];
@@ -536,12 +558,15 @@ impl ElectricSolver {
         self.mg.apply(r, z);
     }
 
-    /// Benchmark hook: one application of the BiCGStab preconditioner (V(1,2) cycle and the
-    /// local sweeps around the particles) `work[1] = M' work[0]`.
+    /// Benchmark hook: one application of the BiCGStab preconditioner (V(1,1) cycle with two
+    /// extra post-sweeps on the coarse levels, local sweeps around the particles) and of the
+    /// operator to its result, fused as in the Krylov loop: `work[1] = M' work[0]`,
+    /// `work[2] = A work[1]`.
     #[doc(hidden)]
     pub fn bench_preconditioner(&mut self) {
-        let [r, z, ..] = &mut self.work;
-        self.mg.apply_with_local_sweeps(r, z);
+        let [r, z, y, ..] = &mut self.work;
+        self.mg.apply_with_local_sweeps_and_operator(r, z, y);
+        self.disc.apply_corrections(z, y);
     }
 
     /// Benchmark hook: one vector update pass of the Krylov loop, `work[2] += a work[3]`.

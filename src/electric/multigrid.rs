@@ -26,6 +26,46 @@ const UNIT: u8 = 1;
 /// (no wall mirror), so the transfer uses the constant bilinear weights 9/16, 3/16, 3/16, 1/16.
 const STANDARD: u8 = 2;
 
+/// The operator applied to the result of a preconditioner cycle, fused into its last pass:
+/// `y = A5 z` (fine level) and, with `dot = Some((w, skip))`, the partial sums
+/// `yy = sum |y_c|^2` and `yw = sum conj(y_c) w_c` over the cells with `skip[c] == 0` (the
+/// caller adds the others once it has finished `y`), accumulated row by row while `y` is in
+/// cache.
+pub struct FusedOperator<'a> {
+    /// `A5 z`.
+    pub y: &'a mut [C64],
+    /// The vector `w` of the second sum and the cells left out of both sums.
+    pub dot: Option<(&'a [C64], &'a [u8])>,
+    /// `sum |y_c|^2` over the cells not skipped.
+    pub yy: f64,
+    /// `sum conj(y_c) w_c` over the cells not skipped.
+    pub yw: C64,
+}
+
+impl FusedOperator<'_> {
+    /// `y = A5 x` on row `j` of `f`, and its contribution to the sums.
+    #[inline]
+    fn row(&mut self, f: &Level, x: &[C64], j: usize) {
+        f.apply_span(x, self.y, j, 0, f.nx - 1);
+        if let Some((w, skip)) = self.dot {
+            let row = j * f.nx..(j + 1) * f.nx;
+            let (mut yy, mut yw) = (0.0, ZERO);
+            for ((y, w), s) in self.y[row.clone()]
+                .iter()
+                .zip(&w[row.clone()])
+                .zip(&skip[row])
+            {
+                if *s == 0 {
+                    yy += y.norm_sqr();
+                    yw += y.conj() * w;
+                }
+            }
+            self.yy += yy;
+            self.yw += yw;
+        }
+    }
+}
+
 /// One grid level: operator, transfer weights and (coarse levels only) vectors.
 #[derive(Debug, Clone)]
 struct Level {
@@ -439,14 +479,20 @@ impl Multigrid {
 
     /// The cycle of [`apply`](Self::apply); with `Some(y)`, also `y = A5 z` (fine level),
     /// computed in the last pass of the post-smoothing, rows lagging behind the smoothing.
-    fn cycle(&mut self, r: &[C64], z: &mut [C64], mut y: Option<&mut [C64]>, coarse_extra: bool) {
+    fn cycle(
+        &mut self,
+        r: &[C64],
+        z: &mut [C64],
+        mut y: Option<&mut FusedOperator>,
+        coarse_extra: bool,
+    ) {
         let last = self.levels.len() - 1;
         if last == 0 {
             self.coarsest(r, z);
             if let Some(y) = y {
                 let f = &self.levels[0];
                 for j in 0..f.ny {
-                    f.apply_span(z, y, j, 0, f.nx - 1);
+                    y.row(f, z, j);
                 }
             }
             return;
@@ -526,11 +572,14 @@ impl Multigrid {
     /// [`apply_five_point`](super::assembly::apply_five_point): computed in the last pass of
     /// the cycle, then again over each swept box and one cell around it. Saves most of the
     /// separate pass of the operator over `z` and the face coefficients.
+    ///
+    /// The sums of `y` (see [`FusedOperator`]) are those of the cycle's last pass: the cells of
+    /// the swept boxes grown by one cell must be among the skipped ones.
     pub fn apply_with_local_sweeps_and_operator(
         &mut self,
         r: &[C64],
         z: &mut [C64],
-        y: &mut [C64],
+        y: &mut FusedOperator,
     ) {
         self.cycle(r, z, Some(y), true);
         let f = &self.levels[0];
@@ -540,7 +589,7 @@ impl Multigrid {
         for u in &self.local {
             let v = u.grown(1, f.nx, f.ny);
             for j in v.j0..=v.j1 {
-                f.apply_span(z, y, j, v.i0, v.i1);
+                f.apply_span(z, y.y, j, v.i0, v.i1);
             }
         }
     }
@@ -643,7 +692,7 @@ fn prolong_post_smooth(
     c: &Level,
     (mx, my): (f64, f64),
     extra: usize,
-    mut y: Option<&mut [C64]>,
+    mut y: Option<&mut FusedOperator>,
 ) {
     let ny = f.ny;
     // Sweep `s` (0 the first) relaxes black row `j - 1 - 2s` and red row `j - 2 - 2s`.
@@ -664,7 +713,7 @@ fn prolong_post_smooth(
         }
         if let Some(y) = y.as_deref_mut() {
             if j > 2 * sweeps {
-                f.apply_span(x, y, j - 2 * sweeps - 1, 0, f.nx - 1);
+                y.row(f, x, j - 2 * sweeps - 1);
             }
         }
     }

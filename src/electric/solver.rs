@@ -2,7 +2,7 @@
 //! workspace allocated once (docs/electric.md).
 
 use super::assembly::{CellRegion, Discretisation, Scheme, C64};
-use super::multigrid::Multigrid;
+use super::multigrid::{FusedOperator, Multigrid};
 use super::stress::{self, DepLoad, StressWindow};
 use crate::error::{Error, Result};
 use crate::geometry::Circle;
@@ -73,6 +73,12 @@ pub struct ElectricSolver {
     /// (bottom then top, `nx` each).
     wall_x: Vec<C64>,
     wall_y: Vec<C64>,
+    /// 1 for the cells whose value of `A p` is final only after the local sweeps and the
+    /// corrections (the boxes grown by one cell, the cells the corrections write), listed in
+    /// `late_cells`: the inner products fused into the preconditioner skip them, the Krylov loop
+    /// adds them afterwards.
+    late: Vec<u8>,
+    late_cells: Vec<u32>,
     rhs: Vec<C64>,
     phi: Vec<C64>,
     work: [Vec<C64>; 8],
@@ -136,6 +142,8 @@ impl ElectricSolver {
             boxes: Vec::with_capacity(8),
             wall_x,
             wall_y,
+            late: vec![0; n],
+            late_cells: Vec::with_capacity(n),
             rhs: vec![ZERO; n],
             phi: vec![ZERO; n],
             local: vec![ZERO; n],
@@ -241,6 +249,32 @@ impl ElectricSolver {
                 .push(CellRegion { i0, i1, j0, j1 }.grown(LOCAL_MARGIN, g.nx, g.ny));
         }
         self.mg.set_local_regions(&self.boxes);
+        for &c in &self.late_cells {
+            self.late[c as usize] = 0;
+        }
+        self.late_cells.clear();
+        {
+            let (late, cells) = (&mut self.late, &mut self.late_cells);
+            let mut mark = |c: usize| {
+                if late[c] == 0 {
+                    late[c] = 1;
+                    // At most one entry per cell: within the capacity of `n` (no allocation).
+                    cells.push(c as u32);
+                }
+            };
+            for u in &self.boxes {
+                let v = u.grown(1, g.nx, g.ny);
+                for j in v.j0..=v.j1 {
+                    for i in v.i0..=v.i1 {
+                        mark(g.index(i, j));
+                    }
+                }
+            }
+            for c in &self.disc.corrections {
+                mark(c.p as usize);
+                mark(c.q as usize);
+            }
+        }
         // b = sum over Dirichlet wall faces of a_wall phi_wall (eq. E5): nonzero only in the
         // cells next to the walls.
         let (nx, ny) = (g.nx, g.ny);
@@ -416,6 +450,7 @@ impl ElectricSolver {
         // work: 0 r (on entry: the initial residual), 1 r_hat, 2 p, 3 v, 4 p_hat, 5 s_hat, 6 t
         let [r, r_hat, p, v, p_hat, s_hat, t, _] = &mut self.work;
         let phi = &mut self.phi;
+        let (late, late_cells) = (&self.late[..], &self.late_cells);
         // r_hat = r_0, and r_hat^H r_0 = ||r_0||^2 (the imaginary part of conj(a) a is exactly 0).
         let mut rr = 0.0;
         for (h, x) in r_hat.iter_mut().zip(r.iter()) {
@@ -469,11 +504,23 @@ impl ElectricSolver {
                 }
             };
             fresh += 1;
-            // v = A p_hat: the 5-point part fused into the preconditioner's last pass.
+            // v = A p_hat: the 5-point part fused into the preconditioner's last pass, and with
+            // it r_hat^H v over the cells that are final there; the late ones are added once the
+            // local sweeps and the corrections are done.
+            let mut op = FusedOperator {
+                y: v,
+                dot: Some((r_hat, late)),
+                yy: 0.0,
+                yw: ZERO,
+            };
             self.mg
-                .apply_with_local_sweeps_and_operator(direction, p_hat, v);
+                .apply_with_local_sweeps_and_operator(direction, p_hat, &mut op);
+            let mut vr = op.yw;
             self.disc.apply_corrections(p_hat, v);
-            let rv = dot_c(r_hat, v);
+            for &c in late_cells.iter() {
+                vr += v[c as usize].conj() * r_hat[c as usize];
+            }
+            let rv = vr.conj();
             if rv.norm() == 0.0 {
                 break;
             }
@@ -491,12 +538,21 @@ impl ElectricSolver {
                 }
                 break;
             }
-            self.mg.apply_with_local_sweeps_and_operator(r, s_hat, t);
+            // t = A s_hat, with t^H t and t^H s fused in the same way.
+            let mut op = FusedOperator {
+                y: t,
+                dot: Some((r, late)),
+                yy: 0.0,
+                yw: ZERO,
+            };
+            self.mg
+                .apply_with_local_sweeps_and_operator(r, s_hat, &mut op);
+            let (mut tt, mut tr) = (op.yy, op.yw);
             self.disc.apply_corrections(s_hat, t);
-            let (mut tt, mut tr) = (0.0, ZERO);
-            for k in 0..t.len() {
-                tt += t[k].norm_sqr();
-                tr += t[k].conj() * r[k];
+            for &c in late_cells.iter() {
+                let c = c as usize;
+                tt += t[c].norm_sqr();
+                tr += t[c].conj() * r[c];
             }
             omega = if tt > 0.0 { tr / tt } else { ZERO };
             let (mut rr, mut hr) = (0.0, ZERO);
@@ -565,7 +621,13 @@ impl ElectricSolver {
     #[doc(hidden)]
     pub fn bench_preconditioner(&mut self) {
         let [r, z, y, ..] = &mut self.work;
-        self.mg.apply_with_local_sweeps_and_operator(r, z, y);
+        let mut op = FusedOperator {
+            y,
+            dot: Some((r, &self.late)),
+            yy: 0.0,
+            yw: ZERO,
+        };
+        self.mg.apply_with_local_sweeps_and_operator(r, z, &mut op);
         self.disc.apply_corrections(z, y);
     }
 

@@ -16,8 +16,10 @@ const ZERO: C64 = C64 { re: 0.0, im: 0.0 };
 /// Cells around a particle's bounding box included in the local sweeps of the preconditioner
 /// and of the warm start.
 const LOCAL_MARGIN: usize = 2;
+/// Cells around a particle's bounding box included in the warm-start sweeps.
+const WARM_MARGIN: usize = 12;
 /// Gauss-Seidel sweeps over each particle's box that correct a warm start.
-const WARM_SWEEPS: usize = 2;
+const WARM_SWEEPS: usize = 30;
 
 /// A potential prescribed on the outer boundary, as a function of the boundary point (nondim).
 pub type BoundaryPotential = Arc<dyn Fn(Vector2<f64>) -> C64 + Send + Sync>;
@@ -67,6 +69,8 @@ pub struct ElectricSolver {
     mg: Multigrid,
     /// Cell box of each particle, grown by [`LOCAL_MARGIN`] (local sweeps of the preconditioner).
     boxes: Vec<CellRegion>,
+    /// Cell box of each particle, grown by [`WARM_MARGIN`] (local correction of a warm start).
+    warm_boxes: Vec<CellRegion>,
     /// Local correction of a warm start (zero outside [`local_warm_start`](Self::local_warm_start)).
     local: Vec<C64>,
     /// Wall values of the Dirichlet faces: x walls (left then right, `ny` each), y walls
@@ -140,6 +144,7 @@ impl ElectricSolver {
             disc: Discretisation::new(grid),
             mg: Multigrid::new(grid.nx, grid.ny, dx, dy),
             boxes: Vec::with_capacity(8),
+            warm_boxes: Vec::with_capacity(8),
             wall_x,
             wall_y,
             late: vec![0; n],
@@ -242,11 +247,13 @@ impl ElectricSolver {
         self.mg
             .set_operator_region(&self.disc.ax, &self.disc.ay, changed);
         self.boxes.clear();
+        self.warm_boxes.clear();
         for c in particles {
             let (i0, j0) = g.cell_of(c.center - Vector2::new(c.radius, c.radius));
             let (i1, j1) = g.cell_of(c.center + Vector2::new(c.radius, c.radius));
-            self.boxes
-                .push(CellRegion { i0, i1, j0, j1 }.grown(LOCAL_MARGIN, g.nx, g.ny));
+            let u = CellRegion { i0, i1, j0, j1 };
+            self.boxes.push(u.grown(LOCAL_MARGIN, g.nx, g.ny));
+            self.warm_boxes.push(u.grown(WARM_MARGIN, g.nx, g.ny));
         }
         self.mg.set_local_regions(&self.boxes);
         for &c in &self.late_cells {
@@ -341,15 +348,17 @@ impl ElectricSolver {
     /// Local correction of a warm start (the last solution, for particles that have moved):
     /// the residual of the old potential is concentrated next to the moved interfaces, where
     /// cells changed medium and faces changed coefficient. Particle by particle, [`WARM_SWEEPS`]
-    /// Gauss-Seidel sweeps of `A5 d = r` over the particle's box from `d = 0`, then
-    /// `phi += d`, `r -= A d` (5-point part over the box and one cell around it, corrections
-    /// wherever they read `d`). Costs a few per cent of a work unit; measured, the initial
-    /// residual of a 1% move drops by about 8x (K = 0.5) and 80x (conductivity ratio 1e4).
+    /// Gauss-Seidel sweeps of `A5 d = r` over the particle's box grown by [`WARM_MARGIN`] cells
+    /// from `d = 0`, then `phi += d`, `r -= A d` (5-point part over the box and one cell around
+    /// it, corrections wherever they read `d`). Measured (1% move, 1024^2, K = 0.5): 2 sweeps
+    /// over the box grown by 2 cells take the initial residual from 4.6e-4 to 7.3e-5, 30 sweeps
+    /// over the box grown by 12 cells (the default, about one fine-grid sweep at 1024^2) to
+    /// 9.5e-6, so BiCGStab stops after 3 preconditioner applications instead of 4.
     fn local_warm_start(&mut self) {
         let (g, nx, ny) = (self.grid, self.grid.nx, self.grid.ny);
         let r = &mut self.work[0];
         let d = &mut self.local;
-        for &u in &self.boxes {
+        for &u in &self.warm_boxes {
             self.mg.sweep_region(u, r, d, WARM_SWEEPS);
             let v = u.grown(1, nx, ny);
             let (ax, ay) = (&self.disc.ax, &self.disc.ay);

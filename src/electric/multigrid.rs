@@ -545,7 +545,7 @@ impl Multigrid {
         self.local.extend_from_slice(regions);
     }
 
-    /// `z = M' r`: the V-cycle of [`apply`](Self::apply) with [`COARSE_EXTRA_SWEEPS`] (2) more
+    /// `z = M' r`: the V-cycle of [`apply`](Self::apply) with `COARSE_EXTRA_SWEEPS` (2) more
     /// post-smoothing sweeps on every coarse level (V(1,1) on the finest, V(1,3) below), followed
     /// by `LOCAL_SWEEPS` (3) black-red Gauss-Seidel sweeps on the finest level over the box of
     /// each particle.

@@ -26,6 +26,46 @@ const UNIT: u8 = 1;
 /// (no wall mirror), so the transfer uses the constant bilinear weights 9/16, 3/16, 3/16, 1/16.
 const STANDARD: u8 = 2;
 
+/// The operator applied to the result of a preconditioner cycle, fused into its last pass:
+/// `y = A5 z` (fine level) and, with `dot = Some((w, skip))`, the partial sums
+/// `yy = sum |y_c|^2` and `yw = sum conj(y_c) w_c` over the cells with `skip[c] == 0` (the
+/// caller adds the others once it has finished `y`), accumulated row by row while `y` is in
+/// cache.
+pub struct FusedOperator<'a> {
+    /// `A5 z`.
+    pub y: &'a mut [C64],
+    /// The vector `w` of the second sum and the cells left out of both sums.
+    pub dot: Option<(&'a [C64], &'a [u8])>,
+    /// `sum |y_c|^2` over the cells not skipped.
+    pub yy: f64,
+    /// `sum conj(y_c) w_c` over the cells not skipped.
+    pub yw: C64,
+}
+
+impl FusedOperator<'_> {
+    /// `y = A5 x` on row `j` of `f`, and its contribution to the sums.
+    #[inline]
+    fn row(&mut self, f: &Level, x: &[C64], j: usize) {
+        f.apply_span(x, self.y, j, 0, f.nx - 1);
+        if let Some((w, skip)) = self.dot {
+            let row = j * f.nx..(j + 1) * f.nx;
+            let (mut yy, mut yw) = (0.0, ZERO);
+            for ((y, w), s) in self.y[row.clone()]
+                .iter()
+                .zip(&w[row.clone()])
+                .zip(&skip[row])
+            {
+                if *s == 0 {
+                    yy += y.norm_sqr();
+                    yw += y.conj() * w;
+                }
+            }
+            self.yy += yy;
+            self.yw += yw;
+        }
+    }
+}
+
 /// One grid level: operator, transfer weights and (coarse levels only) vectors.
 #[derive(Debug, Clone)]
 struct Level {
@@ -135,6 +175,40 @@ impl Level {
                 s * self.inv_diag[c]
             };
             i += 2;
+        }
+    }
+
+    /// `y = A5 x` on the cells `i0..=i1` of row `j`, with the arithmetic of
+    /// [`apply_five_point`](super::assembly::apply_five_point) (same operations in the same
+    /// order; on [`UNIT`] cells the unit coefficients are not loaded, which changes no value).
+    #[inline]
+    fn apply_span(&self, x: &[C64], y: &mut [C64], j: usize, i0: usize, i1: usize) {
+        let (nx, ny) = (self.nx, self.ny);
+        let row = j * nx;
+        let fxr = j * (nx + 1);
+        for i in i0..=i1 {
+            let c = row + i;
+            let xc = x[c];
+            if self.flags[c] & UNIT != 0 {
+                y[c] = 4.0 * xc - x[c - 1] - x[c + 1] - x[c - nx] - x[c + nx];
+                continue;
+            }
+            let (aw, ae) = (self.ax[fxr + i], self.ax[fxr + i + 1]);
+            let (as_, an) = (self.ay[c], self.ay[c + nx]);
+            let mut v = (aw + ae + as_ + an) * xc;
+            if i > 0 {
+                v -= aw * x[c - 1];
+            }
+            if i + 1 < nx {
+                v -= ae * x[c + 1];
+            }
+            if j > 0 {
+                v -= as_ * x[c - nx];
+            }
+            if j + 1 < ny {
+                v -= an * x[c + nx];
+            }
+            y[c] = v;
         }
     }
 
@@ -300,6 +374,14 @@ pub struct Multigrid {
 /// K = 0.5 unchanged at 5; one sweep gave 8 / 11, two 7 / 10 (1e4).
 const LOCAL_SWEEPS: usize = 3;
 
+/// Extra post-smoothing sweeps on the coarse levels (not the finest) of the BiCGStab
+/// preconditioner: V(1,1) on the finest level, V(1,1 + COARSE_EXTRA_SWEEPS) below it. Measured
+/// (cold / warm iterations at 256^2, 512^2, 1024^2), 0 extra: ratio 1e4 6/8/9 cold, ratio 1e-4
+/// 6/7/7, K = 0.5 warm 3; 1 extra: 6/7/7, 6/6/6, 3; 2 extra (default): 6/7/7, 6/6/6, 2;
+/// 3 and 4 extra: no further iteration saved. Each extra sweep costs about a sixth of a fine
+/// sweep over all coarse levels together.
+const COARSE_EXTRA_SWEEPS: usize = 2;
+
 /// Coarsening stops at a level of at most this many cells.
 const COARSEST_CELLS: usize = 64;
 /// The coarsest level is solved exactly (dense LU) up to this many cells, otherwise (very
@@ -392,9 +474,27 @@ impl Multigrid {
     /// are restricted; on the way up the black half-sweep overwrites the black values, so the
     /// coarse correction is prolonged to the red cells only.
     pub fn apply(&mut self, r: &[C64], z: &mut [C64]) {
+        self.cycle(r, z, None, false);
+    }
+
+    /// The cycle of [`apply`](Self::apply); with `Some(y)`, also `y = A5 z` (fine level),
+    /// computed in the last pass of the post-smoothing, rows lagging behind the smoothing.
+    fn cycle(
+        &mut self,
+        r: &[C64],
+        z: &mut [C64],
+        mut y: Option<&mut FusedOperator>,
+        coarse_extra: bool,
+    ) {
         let last = self.levels.len() - 1;
         if last == 0 {
             self.coarsest(r, z);
+            if let Some(y) = y {
+                let f = &self.levels[0];
+                for j in 0..f.ny {
+                    y.row(f, z, j);
+                }
+            }
             return;
         }
         for l in 0..last {
@@ -420,10 +520,19 @@ impl Multigrid {
             let (fine, coarse) = self.levels.split_at_mut(l + 1);
             let (f, c) = (&mut fine[l], &coarse[0]);
             if l == 0 {
-                prolong_post_smooth(f, r, z, c, self.mirror_x, self.mirror_y);
+                prolong_post_smooth(f, r, z, c, (self.mirror_x, self.mirror_y), 0, y.take());
             } else {
                 let (mut x, b) = (std::mem::take(&mut f.x), std::mem::take(&mut f.b));
-                prolong_post_smooth(f, &b, &mut x, c, self.mirror_x, self.mirror_y);
+                let extra = if coarse_extra { COARSE_EXTRA_SWEEPS } else { 0 };
+                prolong_post_smooth(
+                    f,
+                    &b,
+                    &mut x,
+                    c,
+                    (self.mirror_x, self.mirror_y),
+                    extra,
+                    None,
+                );
                 (f.x, f.b) = (x, b);
             }
         }
@@ -436,22 +545,52 @@ impl Multigrid {
         self.local.extend_from_slice(regions);
     }
 
-    /// `z = M' r`: the V-cycle of [`apply`](Self::apply) followed by `LOCAL_SWEEPS` (3)
-    /// black-red Gauss-Seidel sweeps on the finest level over the box of each particle.
+    /// `z = M' r`: the V-cycle of [`apply`](Self::apply) with `COARSE_EXTRA_SWEEPS` (2) more
+    /// post-smoothing sweeps on every coarse level (V(1,1) on the finest, V(1,3) below), followed
+    /// by `LOCAL_SWEEPS` (3) black-red Gauss-Seidel sweeps on the finest level over the box of
+    /// each particle.
     ///
-    /// (A second post-smoothing sweep on every level, V(1,2), saved a BiCGStab iteration in most
-    /// cases, but the solves it ends are less mirror-symmetric at a similar final residual
-    /// (about 5e-9 instead of 3e-9): the mirror defect of the DNS pair in `tests/dynamics_dns.rs`
-    /// grew from 5e-9 to 1e-7 after five steps, over that test's limit. Not kept.) Where the
-    /// permittivity jumps by orders of magnitude the geometric coarse grids represent a particle
-    /// only roughly once their cells approach its size; the extra sweeps, over a few per cent
-    /// of the cells, remove most of the error that this leaves next to and inside the particle.
-    /// Not symmetric (for BiCGStab, not COCG).
+    /// (A second post-smoothing sweep on every level including the finest, V(1,2), saved a
+    /// BiCGStab iteration in most cases, but the solves it ends are less mirror-symmetric at a
+    /// similar final residual: the mirror defect of the DNS pair in `tests/dynamics_dns.rs` grew
+    /// from 5e-9 to 1e-7 after five steps, over that test's limit. Not kept. The extra sweeps on
+    /// the coarse levels only cost a fraction of a fine sweep and leave that defect at 3e-9.)
+    /// Where the permittivity jumps by orders of magnitude the geometric coarse grids represent
+    /// a particle only roughly once their cells approach its size; the extra sweeps, over a few
+    /// per cent of the cells, remove most of the error that this leaves next to and inside the
+    /// particle. Not symmetric (for BiCGStab, not COCG).
     pub fn apply_with_local_sweeps(&mut self, r: &[C64], z: &mut [C64]) {
-        self.apply(r, z);
+        self.cycle(r, z, None, true);
         let f = &self.levels[0];
         for u in &self.local {
             Self::sweep_box(f, *u, r, z, LOCAL_SWEEPS);
+        }
+    }
+
+    /// `z = M' r` as [`apply_with_local_sweeps`](Self::apply_with_local_sweeps) and `y = A5 z`
+    /// (the 5-point part of the fine operator), with the values of
+    /// [`apply_five_point`](super::assembly::apply_five_point): computed in the last pass of
+    /// the cycle, then again over each swept box and one cell around it. Saves most of the
+    /// separate pass of the operator over `z` and the face coefficients.
+    ///
+    /// The sums of `y` (see [`FusedOperator`]) are those of the cycle's last pass: the cells of
+    /// the swept boxes grown by one cell must be among the skipped ones.
+    pub fn apply_with_local_sweeps_and_operator(
+        &mut self,
+        r: &[C64],
+        z: &mut [C64],
+        y: &mut FusedOperator,
+    ) {
+        self.cycle(r, z, Some(y), true);
+        let f = &self.levels[0];
+        for u in &self.local {
+            Self::sweep_box(f, *u, r, z, LOCAL_SWEEPS);
+        }
+        for u in &self.local {
+            let v = u.grown(1, f.nx, f.ny);
+            for j in v.j0..=v.j1 {
+                f.apply_span(z, y.y, j, v.i0, v.i1);
+            }
         }
     }
 
@@ -542,17 +681,40 @@ fn restrict_red_row(f: &Level, x: &[C64], jf: usize, c: &mut Level, mx: f64, my:
 /// Coarse correction prolonged to the red cells, then post-smoothing black then red (the
 /// black half-sweep does not read the black values, so their correction is not needed).
 /// One pass over the rows: prolongation to row `j`, black row `j - 1`, red row `j - 2`.
-fn prolong_post_smooth(f: &Level, b: &[C64], x: &mut [C64], c: &Level, mx: f64, my: f64) {
+///
+/// With `Some(y)`, also `y = A5 x` for the final `x`, row `j - 3` (whose neighbour rows are then
+/// final), so the operator application that follows the preconditioner in the Krylov loop reads
+/// `x` while it is still in cache.
+fn prolong_post_smooth(
+    f: &Level,
+    b: &[C64],
+    x: &mut [C64],
+    c: &Level,
+    (mx, my): (f64, f64),
+    extra: usize,
+    mut y: Option<&mut FusedOperator>,
+) {
     let ny = f.ny;
-    for j in 0..ny + 2 {
+    // Sweep `s` (0 the first) relaxes black row `j - 1 - 2s` and red row `j - 2 - 2s`.
+    let sweeps = 1 + extra;
+    let lag = 2 * sweeps + usize::from(y.is_some());
+    for j in 0..ny + lag {
         if j < ny {
             prolong_red_row(f, x, j, c, mx, my);
         }
-        if (1..=ny).contains(&j) {
-            f.relax_row(b, x, 1, j - 1);
+        for s in 0..sweeps {
+            let (black, red) = (1 + 2 * s, 2 + 2 * s);
+            if (black..ny + black).contains(&j) {
+                f.relax_row(b, x, 1, j - black);
+            }
+            if (red..ny + red).contains(&j) {
+                f.relax_row(b, x, 0, j - red);
+            }
         }
-        if j >= 2 {
-            f.relax_row(b, x, 0, j - 2);
+        if let Some(y) = y.as_deref_mut() {
+            if j > 2 * sweeps {
+                y.row(f, x, j - 2 * sweeps - 1);
+            }
         }
     }
 }

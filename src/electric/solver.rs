@@ -2,7 +2,7 @@
 //! workspace allocated once (docs/electric.md).
 
 use super::assembly::{CellRegion, Discretisation, Scheme, C64};
-use super::multigrid::Multigrid;
+use super::multigrid::{FusedOperator, Multigrid};
 use super::stress::{self, DepLoad, StressWindow};
 use crate::error::{Error, Result};
 use crate::geometry::Circle;
@@ -16,8 +16,10 @@ const ZERO: C64 = C64 { re: 0.0, im: 0.0 };
 /// Cells around a particle's bounding box included in the local sweeps of the preconditioner
 /// and of the warm start.
 const LOCAL_MARGIN: usize = 2;
+/// Cells around a particle's bounding box included in the warm-start sweeps.
+const WARM_MARGIN: usize = 12;
 /// Gauss-Seidel sweeps over each particle's box that correct a warm start.
-const WARM_SWEEPS: usize = 2;
+const WARM_SWEEPS: usize = 30;
 
 /// A potential prescribed on the outer boundary, as a function of the boundary point (nondim).
 pub type BoundaryPotential = Arc<dyn Fn(Vector2<f64>) -> C64 + Send + Sync>;
@@ -67,12 +69,20 @@ pub struct ElectricSolver {
     mg: Multigrid,
     /// Cell box of each particle, grown by [`LOCAL_MARGIN`] (local sweeps of the preconditioner).
     boxes: Vec<CellRegion>,
+    /// Cell box of each particle, grown by [`WARM_MARGIN`] (local correction of a warm start).
+    warm_boxes: Vec<CellRegion>,
     /// Local correction of a warm start (zero outside [`local_warm_start`](Self::local_warm_start)).
     local: Vec<C64>,
     /// Wall values of the Dirichlet faces: x walls (left then right, `ny` each), y walls
     /// (bottom then top, `nx` each).
     wall_x: Vec<C64>,
     wall_y: Vec<C64>,
+    /// 1 for the cells whose value of `A p` is final only after the local sweeps and the
+    /// corrections (the boxes grown by one cell, the cells the corrections write), listed in
+    /// `late_cells`: the inner products fused into the preconditioner skip them, the Krylov loop
+    /// adds them afterwards.
+    late: Vec<u8>,
+    late_cells: Vec<u32>,
     rhs: Vec<C64>,
     phi: Vec<C64>,
     work: [Vec<C64>; 8],
@@ -134,8 +144,11 @@ impl ElectricSolver {
             disc: Discretisation::new(grid),
             mg: Multigrid::new(grid.nx, grid.ny, dx, dy),
             boxes: Vec::with_capacity(8),
+            warm_boxes: Vec::with_capacity(8),
             wall_x,
             wall_y,
+            late: vec![0; n],
+            late_cells: Vec::with_capacity(n),
             rhs: vec![ZERO; n],
             phi: vec![ZERO; n],
             local: vec![ZERO; n],
@@ -234,13 +247,41 @@ impl ElectricSolver {
         self.mg
             .set_operator_region(&self.disc.ax, &self.disc.ay, changed);
         self.boxes.clear();
+        self.warm_boxes.clear();
         for c in particles {
             let (i0, j0) = g.cell_of(c.center - Vector2::new(c.radius, c.radius));
             let (i1, j1) = g.cell_of(c.center + Vector2::new(c.radius, c.radius));
-            self.boxes
-                .push(CellRegion { i0, i1, j0, j1 }.grown(LOCAL_MARGIN, g.nx, g.ny));
+            let u = CellRegion { i0, i1, j0, j1 };
+            self.boxes.push(u.grown(LOCAL_MARGIN, g.nx, g.ny));
+            self.warm_boxes.push(u.grown(WARM_MARGIN, g.nx, g.ny));
         }
         self.mg.set_local_regions(&self.boxes);
+        for &c in &self.late_cells {
+            self.late[c as usize] = 0;
+        }
+        self.late_cells.clear();
+        {
+            let (late, cells) = (&mut self.late, &mut self.late_cells);
+            let mut mark = |c: usize| {
+                if late[c] == 0 {
+                    late[c] = 1;
+                    // At most one entry per cell: within the capacity of `n` (no allocation).
+                    cells.push(c as u32);
+                }
+            };
+            for u in &self.boxes {
+                let v = u.grown(1, g.nx, g.ny);
+                for j in v.j0..=v.j1 {
+                    for i in v.i0..=v.i1 {
+                        mark(g.index(i, j));
+                    }
+                }
+            }
+            for c in &self.disc.corrections {
+                mark(c.p as usize);
+                mark(c.q as usize);
+            }
+        }
         // b = sum over Dirichlet wall faces of a_wall phi_wall (eq. E5): nonzero only in the
         // cells next to the walls.
         let (nx, ny) = (g.nx, g.ny);
@@ -307,15 +348,17 @@ impl ElectricSolver {
     /// Local correction of a warm start (the last solution, for particles that have moved):
     /// the residual of the old potential is concentrated next to the moved interfaces, where
     /// cells changed medium and faces changed coefficient. Particle by particle, [`WARM_SWEEPS`]
-    /// Gauss-Seidel sweeps of `A5 d = r` over the particle's box from `d = 0`, then
-    /// `phi += d`, `r -= A d` (5-point part over the box and one cell around it, corrections
-    /// wherever they read `d`). Costs a few per cent of a work unit; measured, the initial
-    /// residual of a 1% move drops by about 8x (K = 0.5) and 80x (conductivity ratio 1e4).
+    /// Gauss-Seidel sweeps of `A5 d = r` over the particle's box grown by [`WARM_MARGIN`] cells
+    /// from `d = 0`, then `phi += d`, `r -= A d` (5-point part over the box and one cell around
+    /// it, corrections wherever they read `d`). Measured (1% move, 1024^2, K = 0.5): 2 sweeps
+    /// over the box grown by 2 cells take the initial residual from 4.6e-4 to 7.3e-5, 30 sweeps
+    /// over the box grown by 12 cells (the default, about one fine-grid sweep at 1024^2) to
+    /// 9.5e-6, so BiCGStab stops after 3 preconditioner applications instead of 4.
     fn local_warm_start(&mut self) {
         let (g, nx, ny) = (self.grid, self.grid.nx, self.grid.ny);
         let r = &mut self.work[0];
         let d = &mut self.local;
-        for &u in &self.boxes {
+        for &u in &self.warm_boxes {
             self.mg.sweep_region(u, r, d, WARM_SWEEPS);
             let v = u.grown(1, nx, ny);
             let (ax, ay) = (&self.disc.ax, &self.disc.ay);
@@ -414,23 +457,31 @@ impl ElectricSolver {
 
     fn bicgstab(&mut self, b_norm: f64, tol: f64, max_it: usize) -> SolveStats {
         // work: 0 r (on entry: the initial residual), 1 r_hat, 2 p, 3 v, 4 p_hat, 5 s_hat, 6 t
-        let mut res = norm(&self.work[0]) / b_norm;
+        let [r, r_hat, p, v, p_hat, s_hat, t, _] = &mut self.work;
+        let phi = &mut self.phi;
+        let (late, late_cells) = (&self.late[..], &self.late_cells);
+        // r_hat = r_0, and r_hat^H r_0 = ||r_0||^2 (the imaginary part of conj(a) a is exactly 0).
+        let mut rr = 0.0;
+        for (h, x) in r_hat.iter_mut().zip(r.iter()) {
+            *h = *x;
+            rr += x.norm_sqr();
+        }
+        let mut res = rr.sqrt() / b_norm;
         if res <= tol {
             return SolveStats {
                 iterations: 0,
                 relative_residual: res,
             };
         }
-        let [r, r_hat, p, v, p_hat, s_hat, t, _] = &mut self.work;
-        let phi = &mut self.phi;
-        r_hat.copy_from_slice(r);
-        p.iter_mut().for_each(|x| *x = ZERO);
-        v.iter_mut().for_each(|x| *x = ZERO);
         let one = C64::new(1.0, 0.0);
         let (mut rho, mut alpha, mut omega) = (one, one, one);
         // The vector updates are fused with the inner products that follow them (one pass
         // each): the arithmetic is that of separate passes, in the same order.
-        let mut rho_new = dot_c(r_hat, r);
+        let mut rho_new = C64::new(rr, 0.0);
+        // Iterations since the (re)start: the first direction is p = r = r_hat (p and v start
+        // at zero, so the update `p = r + beta (p - omega v)` is not needed), the second is
+        // formed from r_hat.
+        let mut fresh = 0;
         let mut it = 0;
         while it < max_it {
             it += 1;
@@ -440,45 +491,82 @@ impl ElectricSolver {
                 rho = one;
                 alpha = one;
                 omega = one;
-                p.iter_mut().for_each(|x| *x = ZERO);
-                v.iter_mut().for_each(|x| *x = ZERO);
+                fresh = 0;
                 rho_new = dot_c(r_hat, r);
                 continue;
             }
             let beta = (rho_new / rho) * (alpha / omega);
             rho = rho_new;
-            for k in 0..p.len() {
-                p[k] = r[k] + beta * (p[k] - omega * v[k]);
+            let direction: &[C64] = match fresh {
+                0 => r_hat,
+                1 => {
+                    for k in 0..p.len() {
+                        p[k] = r[k] + beta * (r_hat[k] - omega * v[k]);
+                    }
+                    p
+                }
+                _ => {
+                    for k in 0..p.len() {
+                        p[k] = r[k] + beta * (p[k] - omega * v[k]);
+                    }
+                    p
+                }
+            };
+            fresh += 1;
+            // v = A p_hat: the 5-point part fused into the preconditioner's last pass, and with
+            // it r_hat^H v over the cells that are final there; the late ones are added once the
+            // local sweeps and the corrections are done.
+            let mut op = FusedOperator {
+                y: v,
+                dot: Some((r_hat, late)),
+                yy: 0.0,
+                yw: ZERO,
+            };
+            self.mg
+                .apply_with_local_sweeps_and_operator(direction, p_hat, &mut op);
+            let mut vr = op.yw;
+            self.disc.apply_corrections(p_hat, v);
+            for &c in late_cells.iter() {
+                vr += v[c as usize].conj() * r_hat[c as usize];
             }
-            self.mg.apply_with_local_sweeps(p, p_hat);
-            self.disc.apply(p_hat, v);
-            let rv = dot_c(r_hat, v);
+            let rv = vr.conj();
             if rv.norm() == 0.0 {
                 break;
             }
             alpha = rho / rv;
-            // s overwrites r.
+            // s overwrites r; phi += alpha p_hat is deferred to the second update.
             let mut rr = 0.0;
             for k in 0..r.len() {
                 r[k] -= alpha * v[k];
-                phi[k] += alpha * p_hat[k];
                 rr += r[k].norm_sqr();
             }
             res = rr.sqrt() / b_norm;
             if res <= tol {
+                for k in 0..phi.len() {
+                    phi[k] += alpha * p_hat[k];
+                }
                 break;
             }
-            self.mg.apply_with_local_sweeps(r, s_hat);
-            self.disc.apply(s_hat, t);
-            let (mut tt, mut tr) = (0.0, ZERO);
-            for k in 0..t.len() {
-                tt += t[k].norm_sqr();
-                tr += t[k].conj() * r[k];
+            // t = A s_hat, with t^H t and t^H s fused in the same way.
+            let mut op = FusedOperator {
+                y: t,
+                dot: Some((r, late)),
+                yy: 0.0,
+                yw: ZERO,
+            };
+            self.mg
+                .apply_with_local_sweeps_and_operator(r, s_hat, &mut op);
+            let (mut tt, mut tr) = (op.yy, op.yw);
+            self.disc.apply_corrections(s_hat, t);
+            for &c in late_cells.iter() {
+                let c = c as usize;
+                tt += t[c].norm_sqr();
+                tr += t[c].conj() * r[c];
             }
             omega = if tt > 0.0 { tr / tt } else { ZERO };
             let (mut rr, mut hr) = (0.0, ZERO);
             for k in 0..r.len() {
-                phi[k] += omega * s_hat[k];
+                phi[k] = (phi[k] + alpha * p_hat[k]) + omega * s_hat[k];
                 r[k] -= omega * t[k];
                 rr += r[k].norm_sqr();
                 hr += r_hat[k].conj() * r[k];
@@ -570,12 +658,21 @@ impl ElectricSolver {
         self.mg.apply(r, z);
     }
 
-    /// Benchmark hook: one application of the BiCGStab preconditioner (V(1,2) cycle and the
-    /// local sweeps around the particles) `work[1] = M' work[0]`.
+    /// Benchmark hook: one application of the BiCGStab preconditioner (V(1,1) cycle with two
+    /// extra post-sweeps on the coarse levels, local sweeps around the particles) and of the
+    /// operator to its result, fused as in the Krylov loop: `work[1] = M' work[0]`,
+    /// `work[2] = A work[1]`.
     #[doc(hidden)]
     pub fn bench_preconditioner(&mut self) {
-        let [r, z, ..] = &mut self.work;
-        self.mg.apply_with_local_sweeps(r, z);
+        let [r, z, y, ..] = &mut self.work;
+        let mut op = FusedOperator {
+            y,
+            dot: Some((r, &self.late)),
+            yy: 0.0,
+            yw: ZERO,
+        };
+        self.mg.apply_with_local_sweeps_and_operator(r, z, &mut op);
+        self.disc.apply_corrections(z, y);
     }
 
     /// Benchmark hook: one vector update pass of the Krylov loop, `work[2] += a work[3]`.

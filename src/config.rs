@@ -208,11 +208,12 @@ pub struct SolverConfig {
     /// Largest internal step (s); none by default.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_step: Option<f64>,
-    /// `"dns"`: start each electric solve from the last solution instead of from zero. About
-    /// half the electric cost per step (3 iterations instead of 5 at the default steps), but the
-    /// loads then depend on the path at the level of the solver tolerance, and that error
-    /// accumulates: a mirror-symmetric pair is off symmetry by 1.4e-7 of its half-separation
-    /// after three steps, against 4e-9 with cold starts (`docs/dynamics.md`). Off by default.
+    /// `"dns"`: start each electric solve from the last solution instead of from zero. Less
+    /// than half the electric iterations per step (2.35 instead of 5 at the default steps), but
+    /// the loads then depend on the path at the level of the solver tolerance, and that error
+    /// accumulates: a mirror-symmetric pair is off symmetry by 2.9e-8 of its half-separation
+    /// after 5 steps and 4.1e-7 after 37, against 3e-9 after 5 with cold starts
+    /// (`docs/dynamics.md`). Off by default.
     #[serde(default, skip_serializing_if = "is_false")]
     pub electric_warm_start: bool,
 }

@@ -254,9 +254,9 @@ fn dns_zero_amplitude_means_no_motion_and_mirror_symmetry_holds() {
 
 /// `[solver] electric_warm_start`: the same trajectory as cold starts to the solver tolerance,
 /// for fewer electric iterations. Measured at 8 cells per radius over 7.5 ms (20 steps): the
-/// positions agree to 1.1e-7 of the separation (the solves stop at a relative residual of 1e-8;
-/// the discretisation error is ~1e-2); cold solves take 5 iterations, warm ones 3.5 on average
-/// (a ratio of 0.69).
+/// positions agree to 6.1e-8 of the separation (the solves stop at a relative residual of 1e-8;
+/// the discretisation error is ~1e-2); cold solves take 5 BiCGStab iterations, warm ones 2.35 on
+/// average (47 against 100, a ratio of 0.47).
 #[test]
 fn electric_warm_starts_follow_the_cold_trajectory_for_fewer_iterations() {
     let run = |warm: bool| {
@@ -278,7 +278,7 @@ fn electric_warm_starts_follow_the_cold_trajectory_for_fewer_iterations() {
         assert!(dev < 1e-6, "{dev}");
     }
     assert!(
-        (it_warm as f64) < 0.8 * it_cold as f64,
+        (it_warm as f64) < 0.6 * it_cold as f64,
         "{it_warm} vs {it_cold}"
     );
 }

@@ -169,20 +169,14 @@ fn main() {
     }
     println!(
         "\nOne iteration in WU: finest smoothing (all sweeps), finest residual + restriction, \
-         prolongation, the levels below the finest, the whole V-cycle, the Krylov step's operator \
-         application, and the rest of the Krylov iteration (solve_it / iterations - V-cycle - apply)."
+         prolongation, the levels below the finest (with the K-cycle's inner FGMRES), the whole \
+         V-cycle, one operator application (for reference: the stationary iteration needs none \
+         per cycle), and the rest of the iteration (solve_it / iterations - V-cycle: the last \
+         pre-smoothing and residual, and any FGMRES fallback)."
     );
     println!(
         "{:>6} {:>7} {:>9} {:>8} {:>7} {:>7} {:>6} {:>7} {:>9}",
-        "cells",
-        "smooth",
-        "res+restr",
-        "prolong",
-        "coarse",
-        "vcycle",
-        "apply",
-        "krylov",
-        "per_iter"
+        "cells", "smooth", "res+restr", "prolong", "coarse", "vcycle", "apply", "rest", "per_iter"
     );
     for (side, p, per_iter, apply) in phase_rows {
         println!(
@@ -194,7 +188,7 @@ fn main() {
             p.coarse / apply,
             p.vcycle / apply,
             p.apply / apply,
-            (per_iter - p.vcycle - p.apply) / apply,
+            (per_iter - p.vcycle) / apply,
             per_iter / apply
         );
     }

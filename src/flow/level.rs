@@ -863,7 +863,9 @@ pub(crate) fn restrict(fine: &Level, coarse: &mut Level) {
 /// [`Level::residual`] followed by [`restrict`], fused: the fine residual of each free node and
 /// active cell is computed where the restriction needs it and never stored (no pass that writes
 /// `r` and another that reads it back). The same arithmetic in the same order, so bit-identical.
-pub(crate) fn residual_restrict(fine: &Level, coarse: &mut Level) {
+/// Returns `||b - A x||^2` of the fine level (the fixed rows and inactive cells have zero
+/// residual: `x = b = 0` there), for the stopping test of the multigrid iteration.
+pub(crate) fn residual_restrict(fine: &Level, coarse: &mut Level) -> f64 {
     let (nx, ny, nu) = (fine.nx, fine.ny, fine.nu);
     let (cnx, cny, cnu) = (coarse.nx, coarse.ny, coarse.nu);
     let w = nx + 1;
@@ -871,6 +873,7 @@ pub(crate) fn residual_restrict(fine: &Level, coarse: &mut Level) {
     let (foq, coq) = (fine.oq(), coarse.oq());
     let b = &mut coarse.b;
     b.iter_mut().for_each(|v| *v = 0.0);
+    let (mut su, mut sv, mut sc) = (0.0, 0.0, 0.0);
     for j in 0..ny {
         let wy = centre_weights(j, cny);
         for i in 0..=nx {
@@ -879,6 +882,7 @@ pub(crate) fn residual_restrict(fine: &Level, coarse: &mut Level) {
                 continue;
             }
             let r = bf[k] - fine.row_u(x, k, i, j);
+            su += r * r;
             for (ic, wxv) in face_weights(i) {
                 for (jc, wyv) in wy {
                     let wgt = wxv * wyv;
@@ -897,6 +901,7 @@ pub(crate) fn residual_restrict(fine: &Level, coarse: &mut Level) {
                 continue;
             }
             let r = bf[k] - fine.row_v(x, k, i, j);
+            sv += r * r;
             for (ic, wxv) in centre_weights(i, cnx) {
                 for (jc, wyv) in wy {
                     let wgt = wxv * wyv;
@@ -913,7 +918,9 @@ pub(crate) fn residual_restrict(fine: &Level, coarse: &mut Level) {
             if fine.active[c] {
                 let ax =
                     x[j * w + i + 1] - x[j * w + i] + x[nu + (j + 1) * nx + i] - x[nu + j * nx + i];
-                b[coq + (j / 2) * cnx + i / 2] += 0.5 * (bf[foq + c] - ax);
+                let r = bf[foq + c] - ax;
+                sc += r * r;
+                b[coq + (j / 2) * cnx + i / 2] += 0.5 * r;
             }
         }
     }
@@ -927,6 +934,7 @@ pub(crate) fn residual_restrict(fine: &Level, coarse: &mut Level) {
             *v = 0.0;
         }
     }
+    (su + sv) + sc
 }
 
 /// `x_f += P x_c`: velocities by the bilinear MAC prolongation, the scaled pressure

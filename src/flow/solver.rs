@@ -20,6 +20,9 @@ const RESTART: usize = 10;
 const MAX_DENSE: usize = 2400;
 /// Relaxation of the multiplicative Vanka sweeps.
 const VANKA_RELAXATION: f64 = 1.0;
+/// The stationary multigrid iteration hands over to FGMRES when a cycle reduces the residual by
+/// less than this factor.
+const STALL: f64 = 0.3;
 /// Symmetric (forward + backward) Vanka sweeps before and after each coarse correction.
 const SMOOTHING_SWEEPS: usize = 1;
 /// Pressure regularisation of the coarsest dense system (removes the constant-pressure null
@@ -148,6 +151,31 @@ pub struct PhaseTimes {
     pub apply: f64,
 }
 
+/// Workspace of the inner FGMRES of the K-cycle (sized for the first coarse level; a deeper
+/// Krylov level uses a prefix of each vector).
+struct Inner {
+    /// Index of the Krylov level in the hierarchy (0: none, plain V-cycles).
+    level: usize,
+    basis: Vec<Vec<f64>>,
+    z: Vec<Vec<f64>>,
+    w: Vec<f64>,
+    h: Vec<f64>,
+    cs: Vec<f64>,
+    sn: Vec<f64>,
+    g: Vec<f64>,
+    y: Vec<f64>,
+}
+
+/// FGMRES steps on the K-cycle's Krylov level (1 step: the stationary rate 0.07 degrades to
+/// 0.4 at 256^2; 3 steps: no better than 2).
+const INNER_STEPS: usize = 2;
+/// The K-cycle's Krylov level is the coarsest level whose spacing is at most this fraction of the
+/// smallest body radius. On coarser levels a particle spans less than four cells and its
+/// rediscretised boundary no longer represents it; the plain V-cycle through them stalls at a
+/// rate of 0.6-0.8 after three cycles (256^2, 16 cells per radius, 7 levels), while with the
+/// K-cycle it keeps a rate of 0.05-0.08 (the rate of an exact solve on that level).
+const INNER_RESOLUTION: f64 = 0.5;
+
 /// Restarted flexible GMRES workspace (right preconditioning, preconditioned vectors kept).
 struct Krylov {
     basis: Vec<Vec<f64>>,
@@ -192,6 +220,7 @@ pub struct StokesSolver {
     levels: Vec<Level>,
     coarse: CoarseSolver,
     krylov: Krylov,
+    inner: Inner,
     bodies: Vec<Body>,
     particles: Vec<Circle>,
     container: Option<Circle>,
@@ -224,7 +253,21 @@ impl StokesSolver {
         let n0 = levels[0].n;
         let coarse = CoarseSolver::new(levels.last().map(|l| l.n).unwrap_or(0));
         let m = RESTART;
+        let n1 = levels.get(1).map(|l| l.n).unwrap_or(0);
+        let mi = INNER_STEPS;
+        let inner = Inner {
+            level: 0,
+            basis: (0..=mi).map(|_| vec![0.0; n1]).collect(),
+            z: (0..mi).map(|_| vec![0.0; n1]).collect(),
+            w: vec![0.0; n1],
+            h: vec![0.0; (mi + 1) * mi],
+            cs: vec![0.0; mi],
+            sn: vec![0.0; mi],
+            g: vec![0.0; mi + 1],
+            y: vec![0.0; mi],
+        };
         StokesSolver {
+            inner,
             grid,
             max_particles,
             levels,
@@ -343,6 +386,15 @@ impl StokesSolver {
         }
         let last = self.levels.len() - 1;
         self.coarse.factor(&mut self.levels[last]);
+        let a_min = self
+            .bodies
+            .iter()
+            .map(|b| b.circle.radius)
+            .fold(f64::INFINITY, f64::min);
+        self.inner.level = (1..last)
+            .rev()
+            .find(|&l| self.levels[l].grid.h <= INNER_RESOLUTION * a_min)
+            .unwrap_or(0);
         self.configured = true;
         Ok(())
     }
@@ -390,8 +442,21 @@ impl StokesSolver {
         self.levels[0].project_compatible(&mut self.rhs);
     }
 
-    /// One multigrid V-cycle on level `l` for `levels[l].b`, starting from `levels[l].x`.
-    fn vcycle(levels: &mut [Level], coarse: &mut CoarseSolver) {
+    /// One multigrid V-cycle for `levels[0].b`, starting from `levels[0].x`. The level `k` below
+    /// this one (when `inner` is given) is solved by a few FGMRES steps preconditioned by the
+    /// V-cycle below it instead of by one V-cycle (a K-cycle, Notay and Vassilevski 2008).
+    fn vcycle(
+        levels: &mut [Level],
+        coarse: &mut CoarseSolver,
+        inner: Option<&mut Inner>,
+        k: usize,
+    ) {
+        if k == 0 {
+            if let Some(work) = inner {
+                Self::inner_solve(levels, coarse, work);
+                return;
+            }
+        }
         let (this, rest) = levels.split_first_mut().expect("a level");
         if rest.is_empty() {
             coarse.solve(this);
@@ -404,11 +469,90 @@ impl StokesSolver {
         let next = &mut rest[0];
         residual_restrict(this, next);
         next.x.iter_mut().for_each(|v| *v = 0.0);
-        Self::vcycle(rest, coarse);
+        Self::vcycle(rest, coarse, inner, k.wrapping_sub(1));
         prolong_add(&rest[0], this);
         for _ in 0..SMOOTHING_SWEEPS {
             this.vanka_sweep(true, VANKA_RELAXATION);
             this.vanka_sweep(false, VANKA_RELAXATION);
+        }
+    }
+
+    /// `levels[0].x ~ A^{-1} levels[0].b` by [`INNER_STEPS`] FGMRES steps from zero, each
+    /// preconditioned by one V-cycle of `levels` (the K-cycle's Krylov level).
+    fn inner_solve(levels: &mut [Level], coarse: &mut CoarseSolver, k: &mut Inner) {
+        let n = levels[0].n;
+        let m = INNER_STEPS;
+        let beta = norm(&levels[0].b);
+        if beta == 0.0 {
+            levels[0].x.iter_mut().for_each(|v| *v = 0.0);
+            return;
+        }
+        let inv = 1.0 / beta;
+        for (v, b) in k.basis[0][..n].iter_mut().zip(&levels[0].b) {
+            *v = b * inv;
+        }
+        k.g.iter_mut().for_each(|v| *v = 0.0);
+        k.g[0] = beta;
+        let mut used = 0;
+        for j in 0..m {
+            levels[0].b.copy_from_slice(&k.basis[j][..n]);
+            levels[0].x.iter_mut().for_each(|v| *v = 0.0);
+            Self::vcycle(levels, coarse, None, usize::MAX);
+            k.z[j][..n].copy_from_slice(&levels[0].x);
+            levels[0].apply(&k.z[j][..n], &mut k.w[..n]);
+            let w = &mut k.w[..n];
+            for i in 0..=j {
+                let h = dot(w, &k.basis[i][..n]);
+                k.h[i * m + j] = h;
+                for (x, v) in w.iter_mut().zip(&k.basis[i][..n]) {
+                    *x -= h * v;
+                }
+            }
+            let h_next = norm(w);
+            k.h[(j + 1) * m + j] = h_next;
+            if h_next > 0.0 {
+                let inv = 1.0 / h_next;
+                for (v, x) in k.basis[j + 1][..n].iter_mut().zip(w.iter()) {
+                    *v = x * inv;
+                }
+            }
+            for i in 0..j {
+                let (a, b) = (k.h[i * m + j], k.h[(i + 1) * m + j]);
+                k.h[i * m + j] = k.cs[i] * a + k.sn[i] * b;
+                k.h[(i + 1) * m + j] = -k.sn[i] * a + k.cs[i] * b;
+            }
+            let (a, b) = (k.h[j * m + j], k.h[(j + 1) * m + j]);
+            let r = a.hypot(b);
+            let (c, s) = if r > 0.0 { (a / r, b / r) } else { (1.0, 0.0) };
+            k.cs[j] = c;
+            k.sn[j] = s;
+            k.h[j * m + j] = r;
+            k.h[(j + 1) * m + j] = 0.0;
+            k.g[j + 1] = -s * k.g[j];
+            k.g[j] *= c;
+            used = j + 1;
+            if h_next == 0.0 {
+                break;
+            }
+        }
+        for i in (0..used).rev() {
+            let mut s = k.g[i];
+            for l in i + 1..used {
+                s -= k.h[i * m + l] * k.y[l];
+            }
+            k.y[i] = if k.h[i * m + i] != 0.0 {
+                s / k.h[i * m + i]
+            } else {
+                0.0
+            };
+        }
+        let x = &mut levels[0].x;
+        x.iter_mut().for_each(|v| *v = 0.0);
+        for i in 0..used {
+            let yi = k.y[i];
+            for (x, z) in x.iter_mut().zip(&k.z[i][..n]) {
+                *x += yi * z;
+            }
         }
     }
 
@@ -417,13 +561,15 @@ impl StokesSolver {
     fn precondition(
         levels: &mut [Level],
         coarse: &mut CoarseSolver,
+        inner: &mut Inner,
         input: &mut Vec<f64>,
         out: &mut Vec<f64>,
     ) {
         out.iter_mut().for_each(|v| *v = 0.0);
         std::mem::swap(&mut levels[0].b, input);
         std::mem::swap(&mut levels[0].x, out);
-        Self::vcycle(levels, coarse);
+        let k = inner.level;
+        Self::vcycle(levels, coarse, (k > 0).then_some(inner), k);
         std::mem::swap(&mut levels[0].b, input);
         std::mem::swap(&mut levels[0].x, out);
     }
@@ -469,7 +615,13 @@ impl StokesSolver {
                 residual_restrict(l0, &mut rest[0]);
                 let c1 = clock();
                 rest[0].x.iter_mut().for_each(|v| *v = 0.0);
-                Self::vcycle(rest, &mut self.coarse);
+                let k = self.inner.level;
+                Self::vcycle(
+                    rest,
+                    &mut self.coarse,
+                    (k > 0).then_some(&mut self.inner),
+                    k.wrapping_sub(1),
+                );
                 let c2 = clock();
                 prolong_add(&rest[0], l0);
                 let c3 = clock();
@@ -481,6 +633,7 @@ impl StokesSolver {
             Self::precondition(
                 &mut self.levels,
                 &mut self.coarse,
+                &mut self.inner,
                 &mut self.rhs,
                 &mut self.krylov.z[0],
             );
@@ -497,6 +650,104 @@ impl StokesSolver {
             }
         }
         t
+    }
+
+    /// Solves `A x = rhs` for `self.solution` (initial guess in it): the stationary multigrid
+    /// iteration, and flexible GMRES from where it left off if it stalls.
+    fn iterate(&mut self, tolerance: f64, max_iterations: usize) -> Result<SolveStats> {
+        let (stats, converged) = self.multigrid(tolerance, max_iterations)?;
+        if converged {
+            return Ok(stats);
+        }
+        let mut more = self.gmres(tolerance, max_iterations - stats.iterations)?;
+        more.iterations += stats.iterations;
+        Ok(more)
+    }
+
+    /// The V-cycle as a stationary iteration `x <- x + M (b - A x)` on `self.solution`. The
+    /// stopping test needs no operator application of its own: the residual of the pre-smoothed
+    /// iterate is computed by the fused residual restriction of the next cycle anyway, so the
+    /// test is made there and the pre-smoothed iterate returned. Returns whether it converged;
+    /// it gives up (for the caller's FGMRES) when a cycle reduces the residual by less than
+    /// [`STALL`] or at `max_iterations`.
+    fn multigrid(&mut self, tolerance: f64, max_iterations: usize) -> Result<(SolveStats, bool)> {
+        let b_norm = norm(&self.rhs);
+        if b_norm == 0.0 {
+            self.solution.iter_mut().for_each(|v| *v = 0.0);
+            return Ok((SolveStats::default(), true));
+        }
+        if self.levels.len() < 2 {
+            return Ok((SolveStats::default(), false));
+        }
+        // A warm start may already be converged: then it is returned unchanged (the pre-smoothing
+        // would move it within the tolerance). A zero start has the residual `b`.
+        if self.solution.iter().any(|&v| v != 0.0) {
+            let k = &mut self.krylov;
+            self.levels[0].apply(&self.solution, &mut k.w);
+            for (r, b) in k.w.iter_mut().zip(&self.rhs) {
+                *r = b - *r;
+            }
+            let relative = norm(&k.w) / b_norm;
+            if relative <= tolerance {
+                return Ok((
+                    SolveStats {
+                        iterations: 0,
+                        relative_residual: relative,
+                    },
+                    true,
+                ));
+            }
+        }
+        std::mem::swap(&mut self.levels[0].b, &mut self.rhs);
+        std::mem::swap(&mut self.levels[0].x, &mut self.solution);
+        let mut iterations = 0;
+        let mut previous = f64::INFINITY;
+        let mut converged = false;
+        let mut relative;
+        loop {
+            let (l0, rest) = self.levels.split_first_mut().expect("a level");
+            for _ in 0..SMOOTHING_SWEEPS {
+                l0.vanka_sweep(false, VANKA_RELAXATION);
+                l0.vanka_sweep(true, VANKA_RELAXATION);
+            }
+            relative = residual_restrict(l0, &mut rest[0]).sqrt() / b_norm;
+            if !relative.is_finite() || relative <= tolerance {
+                converged = relative.is_finite();
+                break;
+            }
+            if iterations >= max_iterations || relative > STALL * previous {
+                break;
+            }
+            previous = relative;
+            rest[0].x.iter_mut().for_each(|v| *v = 0.0);
+            let k = self.inner.level;
+            Self::vcycle(
+                rest,
+                &mut self.coarse,
+                (k > 0).then_some(&mut self.inner),
+                k.wrapping_sub(1),
+            );
+            prolong_add(&rest[0], l0);
+            for _ in 0..SMOOTHING_SWEEPS {
+                l0.vanka_sweep(true, VANKA_RELAXATION);
+                l0.vanka_sweep(false, VANKA_RELAXATION);
+            }
+            iterations += 1;
+        }
+        std::mem::swap(&mut self.levels[0].b, &mut self.rhs);
+        std::mem::swap(&mut self.levels[0].x, &mut self.solution);
+        if !relative.is_finite() {
+            return Err(Error::Solver(
+                "the Stokes residual is not finite (check the particle geometry)".into(),
+            ));
+        }
+        Ok((
+            SolveStats {
+                iterations,
+                relative_residual: relative,
+            },
+            converged,
+        ))
     }
 
     /// Solves `A x = rhs` for `self.solution` (initial guess in it) by restarted flexible GMRES
@@ -539,6 +790,7 @@ impl StokesSolver {
                 Self::precondition(
                     &mut self.levels,
                     &mut self.coarse,
+                    &mut self.inner,
                     &mut k.basis[j],
                     &mut k.z[j],
                 );
@@ -640,7 +892,7 @@ impl StokesSolver {
         self.motions.extend_from_slice(velocities);
         self.build_rhs();
         zero_fixed(&self.levels[0], &mut self.solution);
-        let stats = self.gmres(tolerance, max_iterations)?;
+        let stats = self.iterate(tolerance, max_iterations)?;
         self.levels[0].component_means(&self.solution);
         let mut q = [0.0; 3];
         for i in 0..particles.len() {
@@ -734,7 +986,7 @@ impl StokesSolver {
                 self.solution.iter_mut().for_each(|v| *v = 0.0);
             }
             zero_fixed(&self.levels[0], &mut self.solution);
-            let stats = self.gmres(tolerance, max_iterations)?;
+            let stats = self.iterate(tolerance, max_iterations)?;
             self.levels[0].component_means(&self.solution);
             self.warm[col].copy_from_slice(&self.solution);
             self.warm_valid[col] = true;

@@ -169,12 +169,15 @@ struct Inner {
 /// FGMRES steps on the K-cycle's Krylov level (1 step: the stationary rate 0.07 degrades to
 /// 0.4 at 256^2; 3 steps: no better than 2).
 const INNER_STEPS: usize = 2;
-/// The K-cycle's Krylov level is the coarsest level whose spacing is at most this fraction of the
-/// smallest body radius. On coarser levels a particle spans less than four cells and its
-/// rediscretised boundary no longer represents it; the plain V-cycle through them stalls at a
-/// rate of 0.6-0.8 after three cycles (256^2, 16 cells per radius, 7 levels), while with the
-/// K-cycle it keeps a rate of 0.05-0.08 (the rate of an exact solve on that level).
-const INNER_RESOLUTION: f64 = 0.5;
+/// The K-cycle's Krylov level is the coarsest level, from the third down, whose spacing is at most
+/// this fraction of the smallest body radius, or else the coarsest below the finest with at most
+/// [`INNER_RESOLUTION_MIN`]. On coarser levels a particle spans few cells and its rediscretised
+/// boundary no longer represents it: the plain V-cycle through them stalls at rates of 0.6-0.8
+/// after three cycles (256^2, 16 cells per radius, 7 levels), while with the K-cycle on the level
+/// with `h = a/2` it keeps 0.05-0.08 and on `h = a/4` 0.03-0.06 (6 and 5 cycles to 1e-8).
+const INNER_RESOLUTION: f64 = 0.25;
+/// See [`INNER_RESOLUTION`] (the 80^2 drag-tabulation grid, `h = a/4`, uses its level 1).
+const INNER_RESOLUTION_MIN: f64 = 0.5;
 
 /// Restarted flexible GMRES workspace (right preconditioning, preconditioned vectors kept).
 struct Krylov {
@@ -391,9 +394,11 @@ impl StokesSolver {
             .iter()
             .map(|b| b.circle.radius)
             .fold(f64::INFINITY, f64::min);
-        self.inner.level = (1..last)
+        let resolves = |l: usize, fraction: f64| self.levels[l].grid.h <= fraction * a_min;
+        self.inner.level = (2..last)
             .rev()
-            .find(|&l| self.levels[l].grid.h <= INNER_RESOLUTION * a_min)
+            .find(|&l| resolves(l, INNER_RESOLUTION))
+            .or_else(|| (1..last).rev().find(|&l| resolves(l, INNER_RESOLUTION_MIN)))
             .unwrap_or(0);
         self.configured = true;
         Ok(())

@@ -472,6 +472,48 @@ impl Level {
         }
     }
 
+    /// `||b - A x||^2` on this level's own vectors, over the free nodes and active cells (the
+    /// other rows have zero residual: `x = b = 0` there), in one pass that stores nothing: the
+    /// final convergence check of the multigrid iteration, where the next cycle's fused
+    /// residual restriction (after a pre-smoothing) would cost five times as much.
+    pub fn residual_norm2(&self) -> f64 {
+        let (nx, ny, nu) = (self.nx, self.ny, self.nu);
+        let oq = self.oq();
+        let w = nx + 1;
+        let (x, b) = (&self.x, &self.b);
+        let (mut su, mut sv, mut sc) = (0.0, 0.0, 0.0);
+        for j in 0..ny {
+            for i in 0..=nx {
+                let k = j * w + i;
+                if self.flags[k] & FREE != 0 {
+                    let r = b[k] - self.row_u(x, k, i, j);
+                    su += r * r;
+                }
+            }
+        }
+        for j in 0..=ny {
+            for i in 0..nx {
+                let k = nu + j * nx + i;
+                if self.flags[k] & FREE != 0 {
+                    let r = b[k] - self.row_v(x, k, i, j);
+                    sv += r * r;
+                }
+            }
+        }
+        for j in 0..ny {
+            for i in 0..nx {
+                let c = j * nx + i;
+                if self.active[c] {
+                    let ax = x[j * w + i + 1] - x[j * w + i] + x[nu + (j + 1) * nx + i]
+                        - x[nu + j * nx + i];
+                    let r = b[oq + c] - ax;
+                    sc += r * r;
+                }
+            }
+        }
+        (su + sv) + sc
+    }
+
     #[inline(always)]
     fn row_u(&self, x: &[f64], k: usize, i: usize, j: usize) -> f64 {
         let f = self.flags[k];

@@ -723,6 +723,11 @@ impl StokesSolver {
             if iterations >= max_iterations || relative > STALL * previous {
                 break;
             }
+            let rate = if previous.is_finite() {
+                relative / previous
+            } else {
+                1.0
+            };
             previous = relative;
             rest[0].x.iter_mut().for_each(|v| *v = 0.0);
             let k = self.inner.level;
@@ -738,6 +743,17 @@ impl StokesSolver {
                 l0.vanka_sweep(false, VANKA_RELAXATION);
             }
             iterations += 1;
+            // When the last rate predicts convergence, check the post-smoothed iterate with one
+            // residual pass (about one work unit) instead of the next pre-smoothing and fused
+            // residual restriction (about five); if it has not converged, the cycle goes on.
+            if relative * rate <= tolerance {
+                let checked = l0.residual_norm2().sqrt() / b_norm;
+                if checked <= tolerance {
+                    relative = checked;
+                    converged = true;
+                    break;
+                }
+            }
         }
         std::mem::swap(&mut self.levels[0].b, &mut self.rhs);
         std::mem::swap(&mut self.levels[0].x, &mut self.solution);

@@ -216,66 +216,67 @@ impl Level {
         }
         self.cut_links.clear();
         self.solid_faces.clear();
-        // Pass 2: flags and diagonals of the free nodes (eq. F1).
-        for k in 0..self.nu + self.nv {
-            if owner_of[k] != FREE_OWNER {
-                self.flags[k] = 0;
-                self.diag[k] = 1.0;
-                continue;
-            }
-            let p = self.node_pos(k);
-            let (is_u, i, j) = if k < self.nu {
-                (true, k % (nx + 1), k / (nx + 1))
-            } else {
-                let kk = k - self.nu;
-                (false, kk % nx, kk / nx)
-            };
-            // Neighbours along +x, -x, +y, -y: Some(index) or None beyond a tangential wall.
-            let (rows, cols) = if is_u { (ny, nx + 1) } else { (ny + 1, nx) };
-            let base = if is_u { 0 } else { self.nu };
-            let nbs: [(u8, Option<usize>); 4] = [
-                (NB_E, (i + 1 < cols).then(|| base + j * cols + i + 1)),
-                (NB_W, (i > 0).then(|| base + j * cols + i - 1)),
-                (NB_N, (j + 1 < rows).then(|| base + (j + 1) * cols + i)),
-                (NB_S, (j > 0).then(|| base + (j - 1) * cols + i)),
-            ];
-            let mut flags = FREE;
-            let mut d = 0.0;
-            for (bit, nb) in nbs {
-                match nb {
-                    // Beyond a tangential wall, which is half a cell away: theta = 1/2, U_b = 0.
-                    None => d += 2.0,
-                    Some(m) => match owner_of[m] {
-                        FREE_OWNER => {
-                            flags |= bit;
-                            d += 1.0;
+        // Pass 2: flags and diagonals of the free nodes (eq. F1). Row by row (no index
+        // divisions), the node position only where a link is cut: the same values, in the same
+        // order, as a loop over `k`.
+        for (is_u, rows, cols, base) in [(true, ny, nx + 1, 0), (false, ny + 1, nx, self.nu)] {
+            for j in 0..rows {
+                for i in 0..cols {
+                    let k = base + j * cols + i;
+                    if owner_of[k] != FREE_OWNER {
+                        self.flags[k] = 0;
+                        self.diag[k] = 1.0;
+                        continue;
+                    }
+                    // Neighbours along +x, -x, +y, -y: Some(index) or None beyond a tangential
+                    // wall.
+                    let nbs: [(u8, Option<usize>); 4] = [
+                        (NB_E, (i + 1 < cols).then(|| k + 1)),
+                        (NB_W, (i > 0).then(|| k - 1)),
+                        (NB_N, (j + 1 < rows).then(|| k + cols)),
+                        (NB_S, (j > 0).then(|| k - cols)),
+                    ];
+                    let mut flags = FREE;
+                    let mut d = 0.0;
+                    for (bit, nb) in nbs {
+                        match nb {
+                            // Beyond a tangential wall, which is half a cell away: theta = 1/2,
+                            // U_b = 0.
+                            None => d += 2.0,
+                            Some(m) => match owner_of[m] {
+                                FREE_OWNER => {
+                                    flags |= bit;
+                                    d += 1.0;
+                                }
+                                // A wall node itself: theta = 1, U_b = 0.
+                                WALL => d += 1.0,
+                                o => {
+                                    let body = &bodies[o as usize];
+                                    let p = self.node_pos(k);
+                                    let q = self.node_pos(m);
+                                    let theta = body
+                                        .circle
+                                        .segment_crossing(p, q)
+                                        .unwrap_or(1.0)
+                                        .max(THETA_MIN);
+                                    d += 1.0 / theta;
+                                    if finest {
+                                        self.cut_links.push(CutLink {
+                                            row: k,
+                                            comp: if is_u { 0 } else { 1 },
+                                            inv_theta: 1.0 / theta,
+                                            point: p + theta * (q - p),
+                                            owner: o,
+                                        });
+                                    }
+                                }
+                            },
                         }
-                        // A wall node itself: theta = 1, U_b = 0.
-                        WALL => d += 1.0,
-                        o => {
-                            let body = &bodies[o as usize];
-                            let q = self.node_pos(m);
-                            let theta = body
-                                .circle
-                                .segment_crossing(p, q)
-                                .unwrap_or(1.0)
-                                .max(THETA_MIN);
-                            d += 1.0 / theta;
-                            if finest {
-                                self.cut_links.push(CutLink {
-                                    row: k,
-                                    comp: if is_u { 0 } else { 1 },
-                                    inv_theta: 1.0 / theta,
-                                    point: p + theta * (q - p),
-                                    owner: o,
-                                });
-                            }
-                        }
-                    },
+                    }
+                    self.flags[k] = flags;
+                    self.diag[k] = d;
                 }
             }
-            self.flags[k] = flags;
-            self.diag[k] = d;
         }
         // Pass 3: active cells (at least one free face) and their fixed faces.
         let oq = self.oq();

@@ -745,8 +745,10 @@ impl StokesSolver {
             iterations += 1;
             // When the last rate predicts convergence, check the post-smoothed iterate with one
             // residual pass (about one work unit) instead of the next pre-smoothing and fused
-            // residual restriction (about five); if it has not converged, the cycle goes on.
-            if relative * rate <= tolerance {
+            // residual restriction (about five); if it has not converged, the cycle goes on. (The
+            // residual after the post-smoothing is 1.8-2 times the one after the next
+            // pre-smoothing, hence the factor 2 in the prediction.)
+            if 2.0 * relative * rate <= tolerance {
                 let checked = l0.residual_norm2().sqrt() / b_norm;
                 if checked <= tolerance {
                     relative = checked;

@@ -1179,7 +1179,16 @@ mod tests {
         restrict(&fine, &mut coarse);
         let reference = coarse.b.clone();
         coarse.b.iter_mut().for_each(|v| *v = 1.0);
-        residual_restrict(&fine, &mut coarse);
+        let r2 = residual_restrict(&fine, &mut coarse);
+        // The returned squared residual norm (for the multigrid stopping test) is that of the
+        // stored residual, and so is the one-pass check of `residual_norm2`.
+        let reference_r2 = dot(&fine.r, &fine.r);
+        assert!(
+            (r2 - reference_r2).abs() <= 1e-12 * reference_r2,
+            "{r2} {reference_r2}"
+        );
+        let checked = fine.residual_norm2();
+        assert!((checked - reference_r2).abs() <= 1e-12 * reference_r2);
         assert!(coarse
             .b
             .iter()

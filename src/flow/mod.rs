@@ -25,9 +25,12 @@
 //!   cut links and the forced faces), so `R` is symmetric and positive definite to solver
 //!   tolerance; the torque is corrected for the difference `2 mu Omega pi a^2` between the
 //!   traction of `mu lap u` and that of the symmetric stress.
-//! * **Solver**: flexible GMRES(10) preconditioned by one geometric multigrid V-cycle with multiplicative
-//!   Vanka box smoothing; every level rediscretises the immersed boundaries on its own grid from
-//!   the exact circles; the coarsest level is factorised densely once per configuration.
+//! * **Solver**: geometric multigrid V-cycles with multiplicative Vanka box smoothing as a
+//!   stationary iteration (the stopping test from the fused residual restriction), with two
+//!   FGMRES steps on the coarsest level that still resolves the particles (a K-cycle), and
+//!   flexible GMRES(10) preconditioned by the V-cycle as the fallback when a cycle stalls; every
+//!   level rediscretises the immersed boundaries on its own grid from the exact circles; the
+//!   coarsest level is factorised densely once per configuration.
 
 mod level;
 mod solver;

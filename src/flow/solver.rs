@@ -1,5 +1,5 @@
-//! The Stokes solver: multigrid-preconditioned GMRES on the immersed-boundary MAC system, the
-//! hydrodynamic loads from the discrete energy, and the grand resistance matrix.
+//! The Stokes solver: stationary multigrid (K-cycle, FGMRES fallback) on the immersed-boundary
+//! MAC system, the hydrodynamic loads from the discrete energy, and the grand resistance matrix.
 
 // Grid loops index several staggered arrays with one computed index; iterators would obscure it.
 #![allow(clippy::needless_range_loop)]
@@ -20,8 +20,8 @@ const RESTART: usize = 10;
 const MAX_DENSE: usize = 2400;
 /// Relaxation of the multiplicative Vanka sweeps.
 const VANKA_RELAXATION: f64 = 1.0;
-/// The stationary multigrid iteration hands over to FGMRES when a cycle reduces the residual by
-/// less than this factor.
+/// The stationary multigrid iteration hands over to FGMRES when a cycle's rate (its residual over
+/// the previous one) exceeds this.
 const STALL: f64 = 0.3;
 /// Symmetric (forward + backward) Vanka sweeps before and after each coarse correction.
 const SMOOTHING_SWEEPS: usize = 1;

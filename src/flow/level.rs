@@ -611,6 +611,7 @@ impl Level {
         // Entry 0: the zero factors of inactive cells (never read by a sweep).
         self.vanka.clear();
         self.vanka.push([0.0; VANKA_STRIDE]);
+        let mut have_regular = false;
         for j in 0..ny {
             for i in 0..nx {
                 let c = j * nx + i;
@@ -645,16 +646,22 @@ impl Level {
                 self.regular[c] = [kw, ke, ks, kn]
                     .iter()
                     .all(|&k| self.flags[k] == all && self.diag[k] == 4.0);
-                let (iu, zu, su) = block(kw, ke, NB_E);
-                let (iv, zv, sv) = block(ks, kn, NB_N);
-                let schur = su + sv;
-                out[0..3].copy_from_slice(&iu);
-                out[3..6].copy_from_slice(&iv);
-                out[6..8].copy_from_slice(&zu);
-                out[8..10].copy_from_slice(&zv);
-                out[10] = if schur != 0.0 { 1.0 / schur } else { 0.0 };
-                if self.regular[c] {
-                    self.regular_factors = out;
+                if self.regular[c] && have_regular {
+                    // Every regular cell has the same rows, hence the same factors.
+                    out = self.regular_factors;
+                } else {
+                    let (iu, zu, su) = block(kw, ke, NB_E);
+                    let (iv, zv, sv) = block(ks, kn, NB_N);
+                    let schur = su + sv;
+                    out[0..3].copy_from_slice(&iu);
+                    out[3..6].copy_from_slice(&iv);
+                    out[6..8].copy_from_slice(&zu);
+                    out[8..10].copy_from_slice(&zv);
+                    out[10] = if schur != 0.0 { 1.0 / schur } else { 0.0 };
+                    if self.regular[c] {
+                        self.regular_factors = out;
+                        have_regular = true;
+                    }
                 }
                 // Share bit-identical factor sets with the last stored one or the cell below
                 // (runs of regular cells; the same values as storing them per cell).

@@ -180,7 +180,10 @@ impl Level {
     /// Classifies every unknown for the given bodies (eq. F1/F2): free or fixed velocity nodes,
     /// diagonal coefficients with the cut links' `1/theta`, active cells; on the finest level also
     /// the owner of every node, the cut links and the solid faces of active cells.
-    pub fn classify(&mut self, bodies: &[Body], finest: bool) {
+    ///
+    /// `components`: also label the connected components of the active cells (needed where a
+    /// right-hand side is projected compatible, the finest and the coarsest level).
+    pub fn classify(&mut self, bodies: &[Body], finest: bool, components: bool) {
         let (nx, ny) = (self.nx, self.ny);
         let solid_owner = |p: Vector2<f64>| -> u32 {
             for (k, b) in bodies.iter().enumerate() {
@@ -364,7 +367,9 @@ impl Level {
             }
         }
         self.owner = owner_of;
-        self.label_components();
+        if components {
+            self.label_components();
+        }
         self.factor_vanka();
     }
 
@@ -382,26 +387,28 @@ impl Level {
             }
             let id = self.component_size.len() as u32;
             let mut size = 0;
+            // The queue holds `(j << 32) | i` (no division per visited cell).
             self.queue.clear();
-            self.queue.push(start);
+            self.queue.push(((start / nx) << 32) | (start % nx));
             self.component[start] = id;
             let mut head = 0;
             while head < self.queue.len() {
-                let c = self.queue[head];
+                let packed = self.queue[head];
                 head += 1;
                 size += 1;
-                let (i, j) = (c % nx, c / nx);
+                let (i, j) = (packed & 0xffff_ffff, packed >> 32);
+                let c = j * nx + i;
                 // (neighbour cell, the face between) for the four directions.
                 let links = [
-                    (i > 0).then(|| (c - 1, j * (nx + 1) + i)),
-                    (i + 1 < nx).then(|| (c + 1, j * (nx + 1) + i + 1)),
-                    (j > 0).then(|| (c - nx, nu + j * nx + i)),
-                    (j + 1 < ny).then(|| (c + nx, nu + (j + 1) * nx + i)),
+                    (i > 0).then(|| (c - 1, j * (nx + 1) + i, (j, i - 1))),
+                    (i + 1 < nx).then(|| (c + 1, j * (nx + 1) + i + 1, (j, i + 1))),
+                    (j > 0).then(|| (c - nx, nu + j * nx + i, (j - 1, i))),
+                    (j + 1 < ny).then(|| (c + nx, nu + (j + 1) * nx + i, (j + 1, i))),
                 ];
-                for (n, face) in links.into_iter().flatten() {
+                for (n, face, (jn, in_)) in links.into_iter().flatten() {
                     if self.flags[face] & FREE != 0 && self.component[n] == u32::MAX {
                         self.component[n] = id;
-                        self.queue.push(n);
+                        self.queue.push((jn << 32) | in_);
                     }
                 }
             }
@@ -1105,7 +1112,7 @@ mod tests {
             circle: Circle::new(Vector2::new(0.11, -0.07), 1.0),
             solid_inside: true,
         }];
-        level.classify(&bodies, finest);
+        level.classify(&bodies, finest, true);
         level
     }
 

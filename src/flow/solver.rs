@@ -384,10 +384,10 @@ impl StokesSolver {
                 solid_inside: false,
             });
         }
-        for (l, level) in self.levels.iter_mut().enumerate() {
-            level.classify(&self.bodies, l == 0);
-        }
         let last = self.levels.len() - 1;
+        for (l, level) in self.levels.iter_mut().enumerate() {
+            level.classify(&self.bodies, l == 0, l == 0 || l == last);
+        }
         self.coarse.factor(&mut self.levels[last]);
         let a_min = self
             .bodies

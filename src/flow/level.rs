@@ -180,7 +180,10 @@ impl Level {
     /// Classifies every unknown for the given bodies (eq. F1/F2): free or fixed velocity nodes,
     /// diagonal coefficients with the cut links' `1/theta`, active cells; on the finest level also
     /// the owner of every node, the cut links and the solid faces of active cells.
-    pub fn classify(&mut self, bodies: &[Body], finest: bool) {
+    ///
+    /// `components`: also label the connected components of the active cells (needed where a
+    /// right-hand side is projected compatible, the finest and the coarsest level).
+    pub fn classify(&mut self, bodies: &[Body], finest: bool, components: bool) {
         let (nx, ny) = (self.nx, self.ny);
         let solid_owner = |p: Vector2<f64>| -> u32 {
             for (k, b) in bodies.iter().enumerate() {
@@ -216,66 +219,67 @@ impl Level {
         }
         self.cut_links.clear();
         self.solid_faces.clear();
-        // Pass 2: flags and diagonals of the free nodes (eq. F1).
-        for k in 0..self.nu + self.nv {
-            if owner_of[k] != FREE_OWNER {
-                self.flags[k] = 0;
-                self.diag[k] = 1.0;
-                continue;
-            }
-            let p = self.node_pos(k);
-            let (is_u, i, j) = if k < self.nu {
-                (true, k % (nx + 1), k / (nx + 1))
-            } else {
-                let kk = k - self.nu;
-                (false, kk % nx, kk / nx)
-            };
-            // Neighbours along +x, -x, +y, -y: Some(index) or None beyond a tangential wall.
-            let (rows, cols) = if is_u { (ny, nx + 1) } else { (ny + 1, nx) };
-            let base = if is_u { 0 } else { self.nu };
-            let nbs: [(u8, Option<usize>); 4] = [
-                (NB_E, (i + 1 < cols).then(|| base + j * cols + i + 1)),
-                (NB_W, (i > 0).then(|| base + j * cols + i - 1)),
-                (NB_N, (j + 1 < rows).then(|| base + (j + 1) * cols + i)),
-                (NB_S, (j > 0).then(|| base + (j - 1) * cols + i)),
-            ];
-            let mut flags = FREE;
-            let mut d = 0.0;
-            for (bit, nb) in nbs {
-                match nb {
-                    // Beyond a tangential wall, which is half a cell away: theta = 1/2, U_b = 0.
-                    None => d += 2.0,
-                    Some(m) => match owner_of[m] {
-                        FREE_OWNER => {
-                            flags |= bit;
-                            d += 1.0;
+        // Pass 2: flags and diagonals of the free nodes (eq. F1). Row by row (no index
+        // divisions), the node position only where a link is cut: the same values, in the same
+        // order, as a loop over `k`.
+        for (is_u, rows, cols, base) in [(true, ny, nx + 1, 0), (false, ny + 1, nx, self.nu)] {
+            for j in 0..rows {
+                for i in 0..cols {
+                    let k = base + j * cols + i;
+                    if owner_of[k] != FREE_OWNER {
+                        self.flags[k] = 0;
+                        self.diag[k] = 1.0;
+                        continue;
+                    }
+                    // Neighbours along +x, -x, +y, -y: Some(index) or None beyond a tangential
+                    // wall.
+                    let nbs: [(u8, Option<usize>); 4] = [
+                        (NB_E, (i + 1 < cols).then(|| k + 1)),
+                        (NB_W, (i > 0).then(|| k - 1)),
+                        (NB_N, (j + 1 < rows).then(|| k + cols)),
+                        (NB_S, (j > 0).then(|| k - cols)),
+                    ];
+                    let mut flags = FREE;
+                    let mut d = 0.0;
+                    for (bit, nb) in nbs {
+                        match nb {
+                            // Beyond a tangential wall, which is half a cell away: theta = 1/2,
+                            // U_b = 0.
+                            None => d += 2.0,
+                            Some(m) => match owner_of[m] {
+                                FREE_OWNER => {
+                                    flags |= bit;
+                                    d += 1.0;
+                                }
+                                // A wall node itself: theta = 1, U_b = 0.
+                                WALL => d += 1.0,
+                                o => {
+                                    let body = &bodies[o as usize];
+                                    let p = self.node_pos(k);
+                                    let q = self.node_pos(m);
+                                    let theta = body
+                                        .circle
+                                        .segment_crossing(p, q)
+                                        .unwrap_or(1.0)
+                                        .max(THETA_MIN);
+                                    d += 1.0 / theta;
+                                    if finest {
+                                        self.cut_links.push(CutLink {
+                                            row: k,
+                                            comp: if is_u { 0 } else { 1 },
+                                            inv_theta: 1.0 / theta,
+                                            point: p + theta * (q - p),
+                                            owner: o,
+                                        });
+                                    }
+                                }
+                            },
                         }
-                        // A wall node itself: theta = 1, U_b = 0.
-                        WALL => d += 1.0,
-                        o => {
-                            let body = &bodies[o as usize];
-                            let q = self.node_pos(m);
-                            let theta = body
-                                .circle
-                                .segment_crossing(p, q)
-                                .unwrap_or(1.0)
-                                .max(THETA_MIN);
-                            d += 1.0 / theta;
-                            if finest {
-                                self.cut_links.push(CutLink {
-                                    row: k,
-                                    comp: if is_u { 0 } else { 1 },
-                                    inv_theta: 1.0 / theta,
-                                    point: p + theta * (q - p),
-                                    owner: o,
-                                });
-                            }
-                        }
-                    },
+                    }
+                    self.flags[k] = flags;
+                    self.diag[k] = d;
                 }
             }
-            self.flags[k] = flags;
-            self.diag[k] = d;
         }
         // Pass 3: active cells (at least one free face) and their fixed faces.
         let oq = self.oq();
@@ -363,7 +367,9 @@ impl Level {
             }
         }
         self.owner = owner_of;
-        self.label_components();
+        if components {
+            self.label_components();
+        }
         self.factor_vanka();
     }
 
@@ -381,26 +387,28 @@ impl Level {
             }
             let id = self.component_size.len() as u32;
             let mut size = 0;
+            // The queue holds `(j << 32) | i` (no division per visited cell).
             self.queue.clear();
-            self.queue.push(start);
+            self.queue.push(((start / nx) << 32) | (start % nx));
             self.component[start] = id;
             let mut head = 0;
             while head < self.queue.len() {
-                let c = self.queue[head];
+                let packed = self.queue[head];
                 head += 1;
                 size += 1;
-                let (i, j) = (c % nx, c / nx);
+                let (i, j) = (packed & 0xffff_ffff, packed >> 32);
+                let c = j * nx + i;
                 // (neighbour cell, the face between) for the four directions.
                 let links = [
-                    (i > 0).then(|| (c - 1, j * (nx + 1) + i)),
-                    (i + 1 < nx).then(|| (c + 1, j * (nx + 1) + i + 1)),
-                    (j > 0).then(|| (c - nx, nu + j * nx + i)),
-                    (j + 1 < ny).then(|| (c + nx, nu + (j + 1) * nx + i)),
+                    (i > 0).then(|| (c - 1, j * (nx + 1) + i, (j, i - 1))),
+                    (i + 1 < nx).then(|| (c + 1, j * (nx + 1) + i + 1, (j, i + 1))),
+                    (j > 0).then(|| (c - nx, nu + j * nx + i, (j - 1, i))),
+                    (j + 1 < ny).then(|| (c + nx, nu + (j + 1) * nx + i, (j + 1, i))),
                 ];
-                for (n, face) in links.into_iter().flatten() {
+                for (n, face, (jn, in_)) in links.into_iter().flatten() {
                     if self.flags[face] & FREE != 0 && self.component[n] == u32::MAX {
                         self.component[n] = id;
-                        self.queue.push(n);
+                        self.queue.push((jn << 32) | in_);
                     }
                 }
             }
@@ -470,6 +478,48 @@ impl Level {
                 };
             }
         }
+    }
+
+    /// `||b - A x||^2` on this level's own vectors, over the free nodes and active cells (the
+    /// other rows have zero residual: `x = b = 0` there), in one pass that stores nothing: the
+    /// final convergence check of the multigrid iteration, where the next cycle's fused
+    /// residual restriction (after a pre-smoothing) would cost five times as much.
+    pub fn residual_norm2(&self) -> f64 {
+        let (nx, ny, nu) = (self.nx, self.ny, self.nu);
+        let oq = self.oq();
+        let w = nx + 1;
+        let (x, b) = (&self.x, &self.b);
+        let (mut su, mut sv, mut sc) = (0.0, 0.0, 0.0);
+        for j in 0..ny {
+            for i in 0..=nx {
+                let k = j * w + i;
+                if self.flags[k] & FREE != 0 {
+                    let r = b[k] - self.row_u(x, k, i, j);
+                    su += r * r;
+                }
+            }
+        }
+        for j in 0..=ny {
+            for i in 0..nx {
+                let k = nu + j * nx + i;
+                if self.flags[k] & FREE != 0 {
+                    let r = b[k] - self.row_v(x, k, i, j);
+                    sv += r * r;
+                }
+            }
+        }
+        for j in 0..ny {
+            for i in 0..nx {
+                let c = j * nx + i;
+                if self.active[c] {
+                    let ax = x[j * w + i + 1] - x[j * w + i] + x[nu + (j + 1) * nx + i]
+                        - x[nu + j * nx + i];
+                    let r = b[oq + c] - ax;
+                    sc += r * r;
+                }
+            }
+        }
+        (su + sv) + sc
     }
 
     #[inline(always)]
@@ -568,6 +618,7 @@ impl Level {
         // Entry 0: the zero factors of inactive cells (never read by a sweep).
         self.vanka.clear();
         self.vanka.push([0.0; VANKA_STRIDE]);
+        let mut have_regular = false;
         for j in 0..ny {
             for i in 0..nx {
                 let c = j * nx + i;
@@ -602,16 +653,22 @@ impl Level {
                 self.regular[c] = [kw, ke, ks, kn]
                     .iter()
                     .all(|&k| self.flags[k] == all && self.diag[k] == 4.0);
-                let (iu, zu, su) = block(kw, ke, NB_E);
-                let (iv, zv, sv) = block(ks, kn, NB_N);
-                let schur = su + sv;
-                out[0..3].copy_from_slice(&iu);
-                out[3..6].copy_from_slice(&iv);
-                out[6..8].copy_from_slice(&zu);
-                out[8..10].copy_from_slice(&zv);
-                out[10] = if schur != 0.0 { 1.0 / schur } else { 0.0 };
-                if self.regular[c] {
-                    self.regular_factors = out;
+                if self.regular[c] && have_regular {
+                    // Every regular cell has the same rows, hence the same factors.
+                    out = self.regular_factors;
+                } else {
+                    let (iu, zu, su) = block(kw, ke, NB_E);
+                    let (iv, zv, sv) = block(ks, kn, NB_N);
+                    let schur = su + sv;
+                    out[0..3].copy_from_slice(&iu);
+                    out[3..6].copy_from_slice(&iv);
+                    out[6..8].copy_from_slice(&zu);
+                    out[8..10].copy_from_slice(&zv);
+                    out[10] = if schur != 0.0 { 1.0 / schur } else { 0.0 };
+                    if self.regular[c] {
+                        self.regular_factors = out;
+                        have_regular = true;
+                    }
                 }
                 // Share bit-identical factor sets with the last stored one or the cell below
                 // (runs of regular cells; the same values as storing them per cell).
@@ -863,7 +920,9 @@ pub(crate) fn restrict(fine: &Level, coarse: &mut Level) {
 /// [`Level::residual`] followed by [`restrict`], fused: the fine residual of each free node and
 /// active cell is computed where the restriction needs it and never stored (no pass that writes
 /// `r` and another that reads it back). The same arithmetic in the same order, so bit-identical.
-pub(crate) fn residual_restrict(fine: &Level, coarse: &mut Level) {
+/// Returns `||b - A x||^2` of the fine level (the fixed rows and inactive cells have zero
+/// residual: `x = b = 0` there), for the stopping test of the multigrid iteration.
+pub(crate) fn residual_restrict(fine: &Level, coarse: &mut Level) -> f64 {
     let (nx, ny, nu) = (fine.nx, fine.ny, fine.nu);
     let (cnx, cny, cnu) = (coarse.nx, coarse.ny, coarse.nu);
     let w = nx + 1;
@@ -871,6 +930,7 @@ pub(crate) fn residual_restrict(fine: &Level, coarse: &mut Level) {
     let (foq, coq) = (fine.oq(), coarse.oq());
     let b = &mut coarse.b;
     b.iter_mut().for_each(|v| *v = 0.0);
+    let (mut su, mut sv, mut sc) = (0.0, 0.0, 0.0);
     for j in 0..ny {
         let wy = centre_weights(j, cny);
         for i in 0..=nx {
@@ -879,6 +939,7 @@ pub(crate) fn residual_restrict(fine: &Level, coarse: &mut Level) {
                 continue;
             }
             let r = bf[k] - fine.row_u(x, k, i, j);
+            su += r * r;
             for (ic, wxv) in face_weights(i) {
                 for (jc, wyv) in wy {
                     let wgt = wxv * wyv;
@@ -897,6 +958,7 @@ pub(crate) fn residual_restrict(fine: &Level, coarse: &mut Level) {
                 continue;
             }
             let r = bf[k] - fine.row_v(x, k, i, j);
+            sv += r * r;
             for (ic, wxv) in centre_weights(i, cnx) {
                 for (jc, wyv) in wy {
                     let wgt = wxv * wyv;
@@ -913,7 +975,9 @@ pub(crate) fn residual_restrict(fine: &Level, coarse: &mut Level) {
             if fine.active[c] {
                 let ax =
                     x[j * w + i + 1] - x[j * w + i] + x[nu + (j + 1) * nx + i] - x[nu + j * nx + i];
-                b[coq + (j / 2) * cnx + i / 2] += 0.5 * (bf[foq + c] - ax);
+                let r = bf[foq + c] - ax;
+                sc += r * r;
+                b[coq + (j / 2) * cnx + i / 2] += 0.5 * r;
             }
         }
     }
@@ -927,6 +991,7 @@ pub(crate) fn residual_restrict(fine: &Level, coarse: &mut Level) {
             *v = 0.0;
         }
     }
+    (su + sv) + sc
 }
 
 /// `x_f += P x_c`: velocities by the bilinear MAC prolongation, the scaled pressure
@@ -1047,7 +1112,7 @@ mod tests {
             circle: Circle::new(Vector2::new(0.11, -0.07), 1.0),
             solid_inside: true,
         }];
-        level.classify(&bodies, finest);
+        level.classify(&bodies, finest, true);
         level
     }
 
@@ -1128,7 +1193,16 @@ mod tests {
         restrict(&fine, &mut coarse);
         let reference = coarse.b.clone();
         coarse.b.iter_mut().for_each(|v| *v = 1.0);
-        residual_restrict(&fine, &mut coarse);
+        let r2 = residual_restrict(&fine, &mut coarse);
+        // The returned squared residual norm (for the multigrid stopping test) is that of the
+        // stored residual, and so is the one-pass check of `residual_norm2`.
+        let reference_r2 = dot(&fine.r, &fine.r);
+        assert!(
+            (r2 - reference_r2).abs() <= 1e-12 * reference_r2,
+            "{r2} {reference_r2}"
+        );
+        let checked = fine.residual_norm2();
+        assert!((checked - reference_r2).abs() <= 1e-12 * reference_r2);
         assert!(coarse
             .b
             .iter()

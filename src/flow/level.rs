@@ -695,6 +695,18 @@ impl Level {
     /// local residual (with the factors of [`Level::factor_vanka`]) and the correction added with
     /// relaxation `omega`.
     pub fn vanka_sweep(&mut self, reverse: bool, omega: f64) {
+        // The solver relaxes with omega = 1: a copy of the sweep with the constant lets the
+        // compiler drop the five multiplications by 1 (exact, so bit-identical) from the
+        // dependency chain of the cell updates.
+        if omega == 1.0 {
+            self.vanka_sweep_with(reverse, 1.0);
+        } else {
+            self.vanka_sweep_with(reverse, omega);
+        }
+    }
+
+    #[inline(always)]
+    fn vanka_sweep_with(&mut self, reverse: bool, omega: f64) {
         let (nx, ny) = (self.nx, self.ny);
         // Wavefront over WAVE_ROWS rows at a time, each row WAVE_LAG cells behind the one before:
         // one cell's update depends on the previous cell's through five unknowns, a chain of
@@ -780,7 +792,7 @@ impl Level {
 }
 
 /// Rows of one wavefront of the Vanka sweep, and the lag (cells) between consecutive rows.
-const WAVE_ROWS: usize = 2;
+const WAVE_ROWS: usize = 4;
 const WAVE_LAG: usize = 2;
 
 impl Level {

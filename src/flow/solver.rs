@@ -709,12 +709,32 @@ impl StokesSolver {
         let mut previous = f64::INFINITY;
         let mut converged = false;
         let mut relative;
+        // The last rate predicts convergence during the next pre-smoothing.
+        let mut missed = false;
         loop {
             let (l0, rest) = self.levels.split_first_mut().expect("a level");
-            for _ in 0..SMOOTHING_SWEEPS {
+            if missed && SMOOTHING_SWEEPS == 1 {
+                // Near convergence the forward half of the pre-smoothing often suffices (256^2,
+                // one particle: 1.06e-7 after four cycles, 1.13e-8 after the fifth
+                // post-smoothing, 8.0e-9 after the forward sweep, 6.4e-9 after the backward
+                // one): check after it by one residual pass (about 1 WU) before the backward
+                // sweep and the fused residual restriction (about 4 WU). The check does not
+                // change the iterate, so when it fails the iteration goes on as without it.
                 l0.vanka_sweep(false, VANKA_RELAXATION);
+                let checked = l0.residual_norm2().sqrt() / b_norm;
+                if checked <= tolerance {
+                    relative = checked;
+                    converged = true;
+                    break;
+                }
                 l0.vanka_sweep(true, VANKA_RELAXATION);
+            } else {
+                for _ in 0..SMOOTHING_SWEEPS {
+                    l0.vanka_sweep(false, VANKA_RELAXATION);
+                    l0.vanka_sweep(true, VANKA_RELAXATION);
+                }
             }
+            missed = false;
             relative = residual_restrict(l0, &mut rest[0]).sqrt() / b_norm;
             if !relative.is_finite() || relative <= tolerance {
                 converged = relative.is_finite();
@@ -755,6 +775,11 @@ impl StokesSolver {
                     converged = true;
                     break;
                 }
+                missed = true;
+            } else if relative * rate <= tolerance {
+                // Predicted to converge in the next pre-smoothing, but not after this
+                // post-smoothing: try the forward half of it first.
+                missed = true;
             }
         }
         std::mem::swap(&mut self.levels[0].b, &mut self.rhs);

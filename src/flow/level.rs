@@ -792,7 +792,7 @@ impl Level {
 }
 
 /// Rows of one wavefront of the Vanka sweep, and the lag (cells) between consecutive rows.
-const WAVE_ROWS: usize = 4;
+const WAVE_ROWS: usize = 2;
 const WAVE_LAG: usize = 2;
 
 impl Level {

@@ -145,8 +145,11 @@ impl Level {
             regular: vec![false; nx * ny],
             regular_factors: [0.0; VANKA_STRIDE],
             component: vec![u32::MAX; nx * ny],
-            component_size: Vec::with_capacity(16),
-            component_sum: Vec::with_capacity(16),
+            // Every component holds at least one cell: with room for one per cell, labelling
+            // never allocates, however many pockets sub-cell gaps cut off (16 bytes per cell;
+            // the solver holds about 27 vectors of 8-byte unknowns, three per cell).
+            component_size: Vec::with_capacity(nx * ny),
+            component_sum: Vec::with_capacity(nx * ny),
             queue: Vec::with_capacity(nx * ny),
         }
     }

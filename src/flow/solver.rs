@@ -159,11 +159,7 @@ struct Inner {
     basis: Vec<Vec<f64>>,
     z: Vec<Vec<f64>>,
     w: Vec<f64>,
-    h: Vec<f64>,
-    cs: Vec<f64>,
-    sn: Vec<f64>,
-    g: Vec<f64>,
-    y: Vec<f64>,
+    least_squares: Hessenberg,
 }
 
 /// FGMRES steps on the K-cycle's Krylov level (1 step: the stationary rate 0.07 degrades to
@@ -184,11 +180,82 @@ struct Krylov {
     basis: Vec<Vec<f64>>,
     z: Vec<Vec<f64>>,
     w: Vec<f64>,
-    hessenberg: Vec<f64>,
+    least_squares: Hessenberg,
+}
+
+/// The small least-squares problem of one (F)GMRES cycle of at most `m` steps: the upper
+/// Hessenberg matrix `H` (row-major, `(m + 1) x m`), reduced column by column to triangular form
+/// by Givens rotations `(cs, sn)` that are also applied to `g = beta e_1`, so that `|g[j + 1]|`
+/// is the residual norm after step `j` and `y = R^-1 g` the combination of the directions
+/// (Saad 2003, sec. 6.5.3).
+struct Hessenberg {
+    m: usize,
+    h: Vec<f64>,
     cs: Vec<f64>,
     sn: Vec<f64>,
     g: Vec<f64>,
     y: Vec<f64>,
+}
+
+impl Hessenberg {
+    fn new(m: usize) -> Self {
+        Hessenberg {
+            m,
+            h: vec![0.0; (m + 1) * m],
+            cs: vec![0.0; m],
+            sn: vec![0.0; m],
+            g: vec![0.0; m + 1],
+            y: vec![0.0; m],
+        }
+    }
+
+    /// Starts a cycle from the residual norm `beta`.
+    fn start(&mut self, beta: f64) {
+        self.g.iter_mut().for_each(|v| *v = 0.0);
+        self.g[0] = beta;
+    }
+
+    /// Entry `(i, j)` of `H`.
+    fn set(&mut self, i: usize, j: usize, value: f64) {
+        self.h[i * self.m + j] = value;
+    }
+
+    /// Applies the earlier rotations to column `j` (complete up to row `j + 1`), eliminates
+    /// `H[j + 1, j]` with a new one, and returns the residual norm `|g[j + 1]|`.
+    fn reduce_column(&mut self, j: usize) -> f64 {
+        let m = self.m;
+        let h = &mut self.h;
+        for i in 0..j {
+            let (a, b) = (h[i * m + j], h[(i + 1) * m + j]);
+            h[i * m + j] = self.cs[i] * a + self.sn[i] * b;
+            h[(i + 1) * m + j] = -self.sn[i] * a + self.cs[i] * b;
+        }
+        let (a, b) = (h[j * m + j], h[(j + 1) * m + j]);
+        let r = a.hypot(b);
+        let (c, s) = if r > 0.0 { (a / r, b / r) } else { (1.0, 0.0) };
+        self.cs[j] = c;
+        self.sn[j] = s;
+        h[j * m + j] = r;
+        h[(j + 1) * m + j] = 0.0;
+        self.g[j + 1] = -s * self.g[j];
+        self.g[j] *= c;
+        self.g[j + 1].abs()
+    }
+
+    /// `y = R^-1 g` over the first `used` steps (a zero pivot, a breakdown, gives a zero
+    /// coefficient).
+    fn solve(&mut self, used: usize) -> &[f64] {
+        let m = self.m;
+        for i in (0..used).rev() {
+            let mut s = self.g[i];
+            for l in i + 1..used {
+                s -= self.h[i * m + l] * self.y[l];
+            }
+            let pivot = self.h[i * m + i];
+            self.y[i] = if pivot != 0.0 { s / pivot } else { 0.0 };
+        }
+        &self.y[..used]
+    }
 }
 
 /// Inertialess flow around rigid circular particles in the closed box of a [`Grid`], by sharp
@@ -263,11 +330,7 @@ impl StokesSolver {
             basis: (0..=mi).map(|_| vec![0.0; n1]).collect(),
             z: (0..mi).map(|_| vec![0.0; n1]).collect(),
             w: vec![0.0; n1],
-            h: vec![0.0; (mi + 1) * mi],
-            cs: vec![0.0; mi],
-            sn: vec![0.0; mi],
-            g: vec![0.0; mi + 1],
-            y: vec![0.0; mi],
+            least_squares: Hessenberg::new(mi),
         };
         StokesSolver {
             inner,
@@ -279,11 +342,7 @@ impl StokesSolver {
                 basis: (0..=m).map(|_| vec![0.0; n0]).collect(),
                 z: (0..m).map(|_| vec![0.0; n0]).collect(),
                 w: vec![0.0; n0],
-                hessenberg: vec![0.0; (m + 1) * m],
-                cs: vec![0.0; m],
-                sn: vec![0.0; m],
-                g: vec![0.0; m + 1],
-                y: vec![0.0; m],
+                least_squares: Hessenberg::new(m),
             },
             bodies: Vec::with_capacity(max_particles + 1),
             particles: Vec::with_capacity(max_particles),
@@ -496,8 +555,7 @@ impl StokesSolver {
         for (v, b) in k.basis[0][..n].iter_mut().zip(&levels[0].b) {
             *v = b * inv;
         }
-        k.g.iter_mut().for_each(|v| *v = 0.0);
-        k.g[0] = beta;
+        k.least_squares.start(beta);
         let mut used = 0;
         for j in 0..m {
             levels[0].b.copy_from_slice(&k.basis[j][..n]);
@@ -508,54 +566,30 @@ impl StokesSolver {
             let w = &mut k.w[..n];
             for i in 0..=j {
                 let h = dot(w, &k.basis[i][..n]);
-                k.h[i * m + j] = h;
+                k.least_squares.set(i, j, h);
                 for (x, v) in w.iter_mut().zip(&k.basis[i][..n]) {
                     *x -= h * v;
                 }
             }
             let h_next = norm(w);
-            k.h[(j + 1) * m + j] = h_next;
+            k.least_squares.set(j + 1, j, h_next);
             if h_next > 0.0 {
                 let inv = 1.0 / h_next;
                 for (v, x) in k.basis[j + 1][..n].iter_mut().zip(w.iter()) {
                     *v = x * inv;
                 }
             }
-            for i in 0..j {
-                let (a, b) = (k.h[i * m + j], k.h[(i + 1) * m + j]);
-                k.h[i * m + j] = k.cs[i] * a + k.sn[i] * b;
-                k.h[(i + 1) * m + j] = -k.sn[i] * a + k.cs[i] * b;
-            }
-            let (a, b) = (k.h[j * m + j], k.h[(j + 1) * m + j]);
-            let r = a.hypot(b);
-            let (c, s) = if r > 0.0 { (a / r, b / r) } else { (1.0, 0.0) };
-            k.cs[j] = c;
-            k.sn[j] = s;
-            k.h[j * m + j] = r;
-            k.h[(j + 1) * m + j] = 0.0;
-            k.g[j + 1] = -s * k.g[j];
-            k.g[j] *= c;
+            k.least_squares.reduce_column(j);
             used = j + 1;
             if h_next == 0.0 {
                 break;
             }
         }
-        for i in (0..used).rev() {
-            let mut s = k.g[i];
-            for l in i + 1..used {
-                s -= k.h[i * m + l] * k.y[l];
-            }
-            k.y[i] = if k.h[i * m + i] != 0.0 {
-                s / k.h[i * m + i]
-            } else {
-                0.0
-            };
-        }
+        let y = k.least_squares.solve(used);
         let x = &mut levels[0].x;
         x.iter_mut().for_each(|v| *v = 0.0);
-        for i in 0..used {
-            let yi = k.y[i];
-            for (x, z) in x.iter_mut().zip(&k.z[i][..n]) {
+        for (yi, z) in y.iter().zip(&k.z) {
+            for (x, z) in x.iter_mut().zip(&z[..n]) {
                 *x += yi * z;
             }
         }
@@ -831,8 +865,7 @@ impl StokesSolver {
                 break;
             }
             k.basis[0].iter_mut().for_each(|v| *v /= beta);
-            k.g.iter_mut().for_each(|v| *v = 0.0);
-            k.g[0] = beta;
+            k.least_squares.start(beta);
             let mut used = 0;
             for j in 0..m {
                 Self::precondition(
@@ -850,49 +883,28 @@ impl StokesSolver {
                 self.levels[0].apply(&k.z[j], &mut k.w);
                 let mut hij = dot(&k.w, &k.basis[0]);
                 for i in 0..=j {
-                    k.hessenberg[i * m + j] = hij;
+                    k.least_squares.set(i, j, hij);
                     let next = (i < j).then(|| k.basis[i + 1].as_slice());
                     hij = subtract_dot(&mut k.w, hij, &k.basis[i], next);
                 }
                 let h_next = hij.sqrt();
-                k.hessenberg[(j + 1) * m + j] = h_next;
+                k.least_squares.set(j + 1, j, h_next);
                 if h_next > 0.0 {
                     let inv = 1.0 / h_next;
                     for (v, w) in k.basis[j + 1].iter_mut().zip(&k.w) {
                         *v = w * inv;
                     }
                 }
-                // Givens rotations.
-                for i in 0..j {
-                    let (a, b) = (k.hessenberg[i * m + j], k.hessenberg[(i + 1) * m + j]);
-                    k.hessenberg[i * m + j] = k.cs[i] * a + k.sn[i] * b;
-                    k.hessenberg[(i + 1) * m + j] = -k.sn[i] * a + k.cs[i] * b;
-                }
-                let (a, b) = (k.hessenberg[j * m + j], k.hessenberg[(j + 1) * m + j]);
-                let r = a.hypot(b);
-                let (c, s) = if r > 0.0 { (a / r, b / r) } else { (1.0, 0.0) };
-                k.cs[j] = c;
-                k.sn[j] = s;
-                k.hessenberg[j * m + j] = r;
-                k.hessenberg[(j + 1) * m + j] = 0.0;
-                k.g[j + 1] = -s * k.g[j];
-                k.g[j] *= c;
+                let estimate = k.least_squares.reduce_column(j) / b_norm;
                 iterations += 1;
                 used = j + 1;
-                let estimate = k.g[j + 1].abs() / b_norm;
                 if estimate <= tolerance || iterations >= max_iterations || h_next == 0.0 {
                     break;
                 }
             }
-            // y = H^{-1} g; x += Z y
-            for i in (0..used).rev() {
-                let mut s = k.g[i];
-                for l in i + 1..used {
-                    s -= k.hessenberg[i * m + l] * k.y[l];
-                }
-                k.y[i] = s / k.hessenberg[i * m + i];
-            }
-            combine(&mut self.solution, &k.z[..used], &k.y[..used]);
+            // x += Z y, y = R^-1 g
+            let y = k.least_squares.solve(used);
+            combine(&mut self.solution, &k.z[..used], y);
         }
         debug_assert_eq!(n, self.solution.len());
         if relative > tolerance {

@@ -103,6 +103,17 @@ impl Level {
         }
     }
 
+    /// Coefficients `(west, east, south, north)` of the four faces of cell `(i, j)`.
+    fn face_coefficients(&self, i: usize, j: usize) -> (C64, C64, C64, C64) {
+        let (nx, c) = (self.nx, j * self.nx + i);
+        (
+            self.ax[j * (nx + 1) + i],
+            self.ax[j * (nx + 1) + i + 1],
+            self.ay[c],
+            self.ay[c + nx],
+        )
+    }
+
     /// Inverse diagonal and [`UNIT`] flag of the cells of `r`.
     fn update_diagonal(&mut self, r: CellRegion) {
         let (nx, ny) = (self.nx, self.ny);
@@ -110,12 +121,7 @@ impl Level {
         for j in r.j0..=r.j1 {
             for i in r.i0..=r.i1 {
                 let c = j * nx + i;
-                let (aw, ae, as_, an) = (
-                    self.ax[j * (nx + 1) + i],
-                    self.ax[j * (nx + 1) + i + 1],
-                    self.ay[c],
-                    self.ay[c + nx],
-                );
+                let (aw, ae, as_, an) = self.face_coefficients(i, j);
                 let d = aw + ae + as_ + an;
                 self.inv_diag[c] = if d.im == 0.0 && d.re != 0.0 {
                     C64::new(1.0 / d.re, 0.0)
@@ -291,12 +297,7 @@ impl CoarseLu {
         for j in 0..ny {
             for i in 0..nx {
                 let c = j * nx + i;
-                let (aw, ae, as_, an) = (
-                    lev.ax[j * (nx + 1) + i],
-                    lev.ax[j * (nx + 1) + i + 1],
-                    lev.ay[c],
-                    lev.ay[c + nx],
-                );
+                let (aw, ae, as_, an) = lev.face_coefficients(i, j);
                 a[c * n + c] = aw + ae + as_ + an;
                 if i > 0 {
                     a[c * n + c - 1] = -aw;

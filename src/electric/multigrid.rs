@@ -364,16 +364,7 @@ pub struct Multigrid {
     /// Sign of the mirrored ghost value beyond the x walls / y walls: -1 Dirichlet, +1 insulating.
     mirror_x: f64,
     mirror_y: f64,
-    /// Finest-level cells around each particle, swept again after the cycle by
-    /// [`apply_with_local_sweeps`](Multigrid::apply_with_local_sweeps).
-    local: Vec<CellRegion>,
 }
-
-/// Black-red Gauss-Seidel sweeps over the particle region after the V-cycle (non-symmetric
-/// variant of the preconditioner, used by BiCGStab). Measured (BiCGStab to 1e-8, two particles,
-/// 256^2 / 1024^2): conductivity ratio 1e4 10 / 14 -> 6 / 9 iterations, ratio 1e-4 8 / 9 -> 6 / 7,
-/// K = 0.5 unchanged at 5; one sweep gave 8 / 11, two 7 / 10 (1e4).
-const LOCAL_SWEEPS: usize = 3;
 
 /// Extra post-smoothing sweeps on the coarse levels (not the finest) of the BiCGStab
 /// preconditioner: V(1,1) on the finest level, V(1,1 + COARSE_EXTRA_SWEEPS) below it. Measured
@@ -406,7 +397,6 @@ impl Multigrid {
             direct: (cells <= DIRECT_CELLS).then(|| CoarseLu::new(cells)),
             mirror_x: if dirichlet_x { -1.0 } else { 1.0 },
             mirror_y: if dirichlet_y { -1.0 } else { 1.0 },
-            local: Vec::with_capacity(8),
         }
     }
 
@@ -539,75 +529,40 @@ impl Multigrid {
         }
     }
 
-    /// Sets the finest-level cell boxes (one around each particle) that
-    /// [`apply_with_local_sweeps`](Self::apply_with_local_sweeps) sweeps again.
-    pub fn set_local_regions(&mut self, regions: &[CellRegion]) {
-        self.local.clear();
-        self.local.extend_from_slice(regions);
-    }
-
-    /// `z = M' r`: the V-cycle of [`apply`](Self::apply) with `COARSE_EXTRA_SWEEPS` (2) more
-    /// post-smoothing sweeps on every coarse level (V(1,1) on the finest, V(1,3) below), followed
-    /// by `LOCAL_SWEEPS` (3) black-red Gauss-Seidel sweeps on the finest level over the box of
-    /// each particle.
+    /// `z = M' r`, the cycle of the BiCGStab preconditioner: the V-cycle of
+    /// [`apply`](Self::apply) with `COARSE_EXTRA_SWEEPS` (2) more post-smoothing sweeps on every
+    /// coarse level (V(1,1) on the finest, V(1,3) below), and `y = A5 z` (the 5-point part of the
+    /// fine operator) with the values of [`apply_five_point`](super::assembly::apply_five_point),
+    /// computed in the last pass of the cycle (rows lagging behind the post-smoothing). Saves most
+    /// of a separate pass of the operator over `z` and the face coefficients. The local solves
+    /// around the particles that complete the preconditioner are the caller's
+    /// (`electric::solver`), since they involve the tangential corrections.
     ///
     /// (A second post-smoothing sweep on every level including the finest, V(1,2), saved a
     /// BiCGStab iteration in most cases, but the solves it ends are less mirror-symmetric at a
     /// similar final residual: the mirror defect of the DNS pair in `tests/dynamics_dns.rs` grew
     /// from 5e-9 to 1e-7 after five steps, over that test's limit. Not kept. The extra sweeps on
     /// the coarse levels only cost a fraction of a fine sweep and leave that defect at 3e-9.)
-    /// Where the permittivity jumps by orders of magnitude the geometric coarse grids represent
-    /// a particle only roughly once their cells approach its size; the extra sweeps, over a few
-    /// per cent of the cells, remove most of the error that this leaves next to and inside the
-    /// particle. Not symmetric (for BiCGStab, not COCG).
-    pub fn apply_with_local_sweeps(&mut self, r: &[C64], z: &mut [C64]) {
-        self.cycle(r, z, None, true);
-        let f = &self.levels[0];
-        for u in &self.local {
-            Self::sweep_box(f, *u, r, z, LOCAL_SWEEPS);
-        }
-    }
-
-    /// `z = M' r` as [`apply_with_local_sweeps`](Self::apply_with_local_sweeps) and `y = A5 z`
-    /// (the 5-point part of the fine operator), with the values of
-    /// [`apply_five_point`](super::assembly::apply_five_point): computed in the last pass of
-    /// the cycle, then again over each swept box and one cell around it. Saves most of the
-    /// separate pass of the operator over `z` and the face coefficients.
-    ///
-    /// The sums of `y` (see [`FusedOperator`]) are those of the cycle's last pass: the cells of
-    /// the swept boxes grown by one cell must be among the skipped ones.
-    pub fn apply_with_local_sweeps_and_operator(
-        &mut self,
-        r: &[C64],
-        z: &mut [C64],
-        y: &mut FusedOperator,
-    ) {
+    /// Not symmetric (for BiCGStab, not COCG).
+    pub fn apply_with_operator(&mut self, r: &[C64], z: &mut [C64], y: &mut FusedOperator) {
         self.cycle(r, z, Some(y), true);
+    }
+
+    /// One half-sweep of red-black Gauss-Seidel of `A5 z = b` on the finest level over the cells
+    /// of `u` with `(i + j) % 2 == colour` (the values of `z` around `u` enter as fixed).
+    pub fn relax_region(&self, u: CellRegion, b: &[C64], z: &mut [C64], colour: usize) {
         let f = &self.levels[0];
-        for u in &self.local {
-            Self::sweep_box(f, *u, r, z, LOCAL_SWEEPS);
-        }
-        for u in &self.local {
-            let v = u.grown(1, f.nx, f.ny);
-            for j in v.j0..=v.j1 {
-                f.apply_span(z, y.y, j, v.i0, v.i1);
-            }
+        for j in u.j0..=u.j1 {
+            f.relax_span(b, z, colour, j, u.i0, u.i1);
         }
     }
 
-    /// `sweeps` black-red Gauss-Seidel sweeps of `A5 z = r` on the finest level over the
-    /// cells of `u` (the values of `z` around `u` enter as fixed).
-    pub fn sweep_region(&self, u: CellRegion, r: &[C64], z: &mut [C64], sweeps: usize) {
-        Self::sweep_box(&self.levels[0], u, r, z, sweeps);
-    }
-
-    fn sweep_box(f: &Level, u: CellRegion, r: &[C64], z: &mut [C64], sweeps: usize) {
-        for _ in 0..sweeps {
-            for color in [1, 0] {
-                for j in u.j0..=u.j1 {
-                    f.relax_span(r, z, color, j, u.i0, u.i1);
-                }
-            }
+    /// `y = A5 z` on the finest level over the cells of `u`, with the arithmetic of
+    /// [`apply_five_point`](super::assembly::apply_five_point).
+    pub fn apply_region(&self, u: CellRegion, z: &[C64], y: &mut [C64]) {
+        let f = &self.levels[0];
+        for j in u.j0..=u.j1 {
+            f.apply_span(z, y, j, u.i0, u.i1);
         }
     }
 

@@ -13,9 +13,12 @@ use std::sync::Arc;
 
 const ZERO: C64 = C64 { re: 0.0, im: 0.0 };
 
-/// Cells around a particle's bounding box included in the local sweeps of the preconditioner
-/// and of the warm start.
+/// Cells around a particle's bounding box included in the local sweeps of the preconditioner.
 const LOCAL_MARGIN: usize = 2;
+/// Local sweeps of the full operator over each particle's box before the multigrid cycle of the
+/// BiCGStab preconditioner (from zero) and after it (see [`Preconditioner`]).
+const PRE_SWEEPS: usize = 2;
+const POST_SWEEPS: usize = 2;
 /// Cells around a particle's bounding box included in the warm-start sweeps.
 const WARM_MARGIN: usize = 12;
 /// Gauss-Seidel sweeps over each particle's box that correct a warm start.
@@ -71,7 +74,8 @@ pub struct ElectricSolver {
     boxes: Vec<CellRegion>,
     /// Cell box of each particle, grown by [`WARM_MARGIN`] (local correction of a warm start).
     warm_boxes: Vec<CellRegion>,
-    /// Local correction of a warm start (zero outside [`local_warm_start`](Self::local_warm_start)).
+    /// Local correction of a warm start, and `z0` of the preconditioner's local pre-sweeps (zero
+    /// outside [`local_warm_start`](Self::local_warm_start) and [`Preconditioner::apply`]).
     local: Vec<C64>,
     /// Wall values of the Dirichlet faces: x walls (left then right, `ny` each), y walls
     /// (bottom then top, `nx` each).
@@ -255,7 +259,6 @@ impl ElectricSolver {
             self.boxes.push(u.grown(LOCAL_MARGIN, g.nx, g.ny));
             self.warm_boxes.push(u.grown(WARM_MARGIN, g.nx, g.ny));
         }
-        self.mg.set_local_regions(&self.boxes);
         for &c in &self.late_cells {
             self.late[c as usize] = 0;
         }
@@ -348,7 +351,8 @@ impl ElectricSolver {
     /// Local correction of a warm start (the last solution, for particles that have moved):
     /// the residual of the old potential is concentrated next to the moved interfaces, where
     /// cells changed medium and faces changed coefficient. Particle by particle, [`WARM_SWEEPS`]
-    /// Gauss-Seidel sweeps of `A5 d = r` over the particle's box grown by [`WARM_MARGIN`] cells
+    /// Gauss-Seidel sweeps of `A d = r` (full operator, [`sweep_full`]) over the particle's box
+    /// grown by [`WARM_MARGIN`] cells
     /// from `d = 0`, then `phi += d`, `r -= A d` (5-point part over the box and one cell around
     /// it, corrections wherever they read `d`). Measured (1% move, 1024^2, K = 0.5): 2 sweeps
     /// over the box grown by 2 cells take the initial residual from 4.6e-4 to 7.3e-5, 30 sweeps
@@ -356,10 +360,10 @@ impl ElectricSolver {
     /// 9.5e-6, so BiCGStab stops after 3 preconditioner applications instead of 4.
     fn local_warm_start(&mut self) {
         let (g, nx, ny) = (self.grid, self.grid.nx, self.grid.ny);
-        let r = &mut self.work[0];
+        let [r, .., scratch] = &mut self.work;
         let d = &mut self.local;
         for &u in &self.warm_boxes {
-            self.mg.sweep_region(u, r, d, WARM_SWEEPS);
+            sweep_full(&self.mg, &self.disc, u, r, d, scratch, WARM_SWEEPS);
             let v = u.grown(1, nx, ny);
             let (ax, ay) = (&self.disc.ax, &self.disc.ay);
             for j in v.j0..=v.j1 {
@@ -457,8 +461,16 @@ impl ElectricSolver {
 
     fn bicgstab(&mut self, b_norm: f64, tol: f64, max_it: usize) -> SolveStats {
         // work: 0 r (on entry: the initial residual), 1 r_hat, 2 p, 3 v, 4 p_hat, 5 s_hat, 6 t
-        let [r, r_hat, p, v, p_hat, s_hat, t, _] = &mut self.work;
+        let [r, r_hat, p, v, p_hat, s_hat, t, scratch] = &mut self.work;
         let phi = &mut self.phi;
+        let mut precondition = Preconditioner {
+            mg: &mut self.mg,
+            disc: &self.disc,
+            boxes: &self.boxes,
+            late_cells: &self.late_cells,
+            pre: &mut self.local,
+            scratch,
+        };
         let (late, late_cells) = (&self.late[..], &self.late_cells);
         // r_hat = r_0, and r_hat^H r_0 = ||r_0||^2 (the imaginary part of conj(a) a is exactly 0).
         let mut rr = 0.0;
@@ -497,34 +509,24 @@ impl ElectricSolver {
             }
             let beta = (rho_new / rho) * (alpha / omega);
             rho = rho_new;
-            let direction: &[C64] = match fresh {
-                0 => r_hat,
-                1 => {
+            // v = A p_hat: the 5-point part fused into the preconditioner, and with it
+            // r_hat^H v over the cells that are final there; the late ones are added once the
+            // local sweeps and the corrections are done.
+            let (_, mut vr) = if fresh == 0 {
+                precondition.apply(r_hat, p_hat, v, late, Dot::Input)
+            } else {
+                if fresh == 1 {
                     for k in 0..p.len() {
                         p[k] = r[k] + beta * (r_hat[k] - omega * v[k]);
                     }
-                    p
-                }
-                _ => {
+                } else {
                     for k in 0..p.len() {
                         p[k] = r[k] + beta * (p[k] - omega * v[k]);
                     }
-                    p
                 }
+                precondition.apply(p, p_hat, v, late, Dot::Other(r_hat))
             };
             fresh += 1;
-            // v = A p_hat: the 5-point part fused into the preconditioner's last pass, and with
-            // it r_hat^H v over the cells that are final there; the late ones are added once the
-            // local sweeps and the corrections are done.
-            let mut op = FusedOperator {
-                y: v,
-                dot: Some((r_hat, late)),
-                yy: 0.0,
-                yw: ZERO,
-            };
-            self.mg
-                .apply_with_local_sweeps_and_operator(direction, p_hat, &mut op);
-            let mut vr = op.yw;
             self.disc.apply_corrections(p_hat, v);
             for &c in late_cells.iter() {
                 vr += v[c as usize].conj() * r_hat[c as usize];
@@ -548,15 +550,7 @@ impl ElectricSolver {
                 break;
             }
             // t = A s_hat, with t^H t and t^H s fused in the same way.
-            let mut op = FusedOperator {
-                y: t,
-                dot: Some((r, late)),
-                yy: 0.0,
-                yw: ZERO,
-            };
-            self.mg
-                .apply_with_local_sweeps_and_operator(r, s_hat, &mut op);
-            let (mut tt, mut tr) = (op.yy, op.yw);
+            let (mut tt, mut tr) = precondition.apply(r, s_hat, t, late, Dot::Input);
             self.disc.apply_corrections(s_hat, t);
             for &c in late_cells.iter() {
                 let c = c as usize;
@@ -664,14 +658,16 @@ impl ElectricSolver {
     /// `work[2] = A work[1]`.
     #[doc(hidden)]
     pub fn bench_preconditioner(&mut self) {
-        let [r, z, y, ..] = &mut self.work;
-        let mut op = FusedOperator {
-            y,
-            dot: Some((r, &self.late)),
-            yy: 0.0,
-            yw: ZERO,
-        };
-        self.mg.apply_with_local_sweeps_and_operator(r, z, &mut op);
+        let [r, z, y, .., scratch] = &mut self.work;
+        Preconditioner {
+            mg: &mut self.mg,
+            disc: &self.disc,
+            boxes: &self.boxes,
+            late_cells: &self.late_cells,
+            pre: &mut self.local,
+            scratch,
+        }
+        .apply(r, z, y, &self.late, Dot::Input);
         self.disc.apply_corrections(z, y);
     }
 
@@ -735,6 +731,160 @@ impl ElectricSolver {
                 DepLoad::default()
             };
         }
+    }
+}
+
+/// `sweeps` red-black Gauss-Seidel sweeps (black first) of the full operator, `A z = b`
+/// (5-point part and tangential corrections), over the cells of `u`; the values of `z` around
+/// `u` enter as fixed. The corrections lag by one half-sweep: before each half-sweep they are
+/// evaluated once and moved to the right-hand side (`scratch`, written on the cells of `u`
+/// only), and the half-sweep relaxes the 5-point part with its own diagonal. (Relaxing the
+/// corrections too, with the diagonal of the full row, gave the same iteration counts;
+/// the 5-point diagonal cannot be made small by a correction of the other sign.)
+fn sweep_full(
+    mg: &Multigrid,
+    disc: &Discretisation,
+    u: CellRegion,
+    b: &[C64],
+    z: &mut [C64],
+    scratch: &mut [C64],
+    sweeps: usize,
+) {
+    let nx = disc.grid.nx;
+    let inside = |k: u32| {
+        let (i, j) = (k as usize % nx, k as usize / nx);
+        (u.i0..=u.i1).contains(&i) && (u.j0..=u.j1).contains(&j)
+    };
+    for _ in 0..sweeps {
+        for colour in [1, 0] {
+            for j in u.j0..=u.j1 {
+                let row = j * nx + u.i0..=j * nx + u.i1;
+                scratch[row.clone()].copy_from_slice(&b[row]);
+            }
+            // (A z)_p -= c and (A z)_q += c (LinkCorrection): b - C z on the cells of u.
+            for c in &disc.corrections {
+                let (at_p, at_q) = (inside(c.p), inside(c.q));
+                if !at_p && !at_q {
+                    continue;
+                }
+                let mut v = ZERO;
+                for &(k, w) in &disc.corr_entries[c.start as usize..(c.start + c.len) as usize] {
+                    v += w * z[k as usize];
+                }
+                if at_p {
+                    scratch[c.p as usize] += v;
+                }
+                if at_q {
+                    scratch[c.q as usize] -= v;
+                }
+            }
+            mg.relax_region(u, scratch, z, colour);
+        }
+    }
+}
+
+/// The BiCGStab preconditioner `z = M r`, with `y = A5 z` fused into it (the caller adds the
+/// corrections `C z`): a multigrid cycle of the 5-point part `A5` between two local solves of
+/// the full operator `A = A5 + C` around the particles,
+/// 1. `z0`: [`PRE_SWEEPS`] sweeps of `A z0 = r` over each particle's box, from zero;
+/// 2. `rb = r - A z0`;
+/// 3. `z = M5 rb`, the cycle ([`Multigrid::apply_with_operator`]), with `y = A5 z`;
+/// 4. `z += z0`, then [`POST_SWEEPS`] sweeps of `A z = r` over each box;
+/// 5. `y = A5 z` again over each box grown by one cell (where step 4 changed it).
+///
+/// Why: the cycle approximates `A5^-1`, but the corrections are not small where they act. With an
+/// (almost) exact `A5^-1` as preconditioner BiCGStab still needs 3 iterations (cold, 256^2 and
+/// 512^2; ratio 1e4 and 1e-4, K = 0.5), with an exact `A^-1` one. The geometric coarse grids also
+/// represent a particle only roughly once their cells approach its size (ratios of orders of
+/// magnitude), and the error this leaves sits next to and inside the particle. Local sweeps of
+/// `A` over a few per cent of the cells remove most of both: measured in docs/electric.md.
+struct Preconditioner<'a> {
+    mg: &'a mut Multigrid,
+    disc: &'a Discretisation,
+    /// Cell box of each particle, grown by [`LOCAL_MARGIN`].
+    boxes: &'a [CellRegion],
+    /// The boxes grown by one cell and the cells the corrections write, each once: the cells
+    /// where `z0` and `A z0` can be nonzero.
+    late_cells: &'a [u32],
+    /// `z0`, zero outside the boxes on entry and on exit.
+    pre: &'a mut [C64],
+    /// `rb`, then the right-hand side of the local sweeps.
+    scratch: &'a mut [C64],
+}
+
+/// The vector of the inner products fused into the preconditioner (see [`FusedOperator`]).
+enum Dot<'a> {
+    /// The preconditioner's input vector itself.
+    Input,
+    /// Another vector.
+    Other(&'a [C64]),
+}
+
+impl Preconditioner<'_> {
+    /// `z = M r` and `y = A5 z`, with the sums of `y` against the vector `dot` over the cells
+    /// that are not late: returns `(sum |y|^2, sum conj(y) w)`. `r` is modified on the late cells
+    /// while the cycle runs (there it holds `rb = r - A z0`, which differs from `r` only there)
+    /// and restored bit for bit from a copy, which saves a copy of the whole vector.
+    fn apply(
+        &mut self,
+        r: &mut [C64],
+        z: &mut [C64],
+        y: &mut [C64],
+        late: &[u8],
+        dot: Dot,
+    ) -> (f64, C64) {
+        let (nx, ny) = (self.disc.grid.nx, self.disc.grid.ny);
+        for &u in self.boxes {
+            sweep_full(self.mg, self.disc, u, r, self.pre, self.scratch, PRE_SWEEPS);
+        }
+        // r -> rb = r - A z0 on the late cells (the original values kept in `scratch`), with z
+        // as the scratch of A5 z0 (the cycle overwrites all of z).
+        for &c in self.late_cells {
+            let c = c as usize;
+            self.scratch[c] = r[c];
+            z[c] = ZERO;
+        }
+        for &u in self.boxes {
+            self.mg.apply_region(u.grown(1, nx, ny), self.pre, z);
+        }
+        for &c in self.late_cells {
+            r[c as usize] -= z[c as usize];
+        }
+        for c in &self.disc.corrections {
+            let mut v = ZERO;
+            for &(k, w) in &self.disc.corr_entries[c.start as usize..(c.start + c.len) as usize] {
+                v += w * self.pre[k as usize];
+            }
+            r[c.p as usize] += v;
+            r[c.q as usize] -= v;
+        }
+        let sums = {
+            let w = match dot {
+                Dot::Input => &*r,
+                Dot::Other(w) => w,
+            };
+            let mut op = FusedOperator {
+                y,
+                dot: Some((w, late)),
+                yy: 0.0,
+                yw: ZERO,
+            };
+            self.mg.apply_with_operator(r, z, &mut op);
+            (op.yy, op.yw)
+        };
+        for &c in self.late_cells {
+            let c = c as usize;
+            r[c] = self.scratch[c];
+            z[c] += self.pre[c];
+            self.pre[c] = ZERO;
+        }
+        for &u in self.boxes {
+            sweep_full(self.mg, self.disc, u, r, z, self.scratch, POST_SWEEPS);
+        }
+        for &u in self.boxes {
+            self.mg.apply_region(u.grown(1, nx, ny), z, y);
+        }
+        sums
     }
 }
 

@@ -2,7 +2,9 @@
 //! frequency; plus warm starts, bad input and determinism of the electric solver.
 
 use acdep::electric::materials::Material;
-use acdep::electric::{case_forces, DepLoad, ElectricBoundary, ElectricSolver, StressWindow};
+use acdep::electric::{
+    case_forces, DepLoad, ElectricBoundary, ElectricSolver, StressWindow, WarmStart,
+};
 use acdep::geometry::Circle;
 use acdep::grid::Grid;
 use acdep::{Case, CaseConfig};
@@ -194,17 +196,51 @@ fn a_transplanted_warm_start_continues_bit_identically() {
     let mut s = box_solver(8);
     assert!(s.warm_start().is_none());
     s.solve(&p(0.0), &r, 1e-8, 300).unwrap();
-    let saved = s.warm_start().unwrap().to_vec();
+    let warm = s.warm_start().unwrap();
+    let saved = warm.potential.to_vec();
+    let (particles, ratios) = (warm.particles.to_vec(), warm.permittivity_ratio.to_vec());
+    assert!(
+        particles == p(0.0) && ratios == r,
+        "the configuration of the last solve"
+    );
+    fn with<'a>(potential: &'a [C], particles: &'a [Circle], ratios: &'a [C]) -> WarmStart<'a> {
+        WarmStart {
+            potential,
+            particles,
+            permittivity_ratio: ratios,
+        }
+    }
     let mut t = box_solver(8);
-    assert!(t.set_warm_start(Some(&saved[1..])).is_err());
+    assert!(t
+        .set_warm_start(Some(with(&saved[1..], &particles, &ratios)))
+        .is_err());
     let mut bad = saved.clone();
     bad[7].im = f64::INFINITY;
-    assert!(t.set_warm_start(Some(&bad)).is_err());
+    assert!(t
+        .set_warm_start(Some(with(&bad, &particles, &ratios)))
+        .is_err());
+    assert!(t
+        .set_warm_start(Some(WarmStart {
+            potential: &saved,
+            particles: &particles,
+            permittivity_ratio: &ratios[1..],
+        }))
+        .is_err());
+    let mut far = particles.clone();
+    far[1].center.x = f64::NAN;
+    assert!(t
+        .set_warm_start(Some(WarmStart {
+            potential: &saved,
+            particles: &far,
+            permittivity_ratio: &ratios,
+        }))
+        .is_err());
     assert!(
         t.warm_start().is_none(),
         "a rejected warm start leaves the solver cold"
     );
-    t.set_warm_start(Some(&saved)).unwrap();
+    t.set_warm_start(Some(with(&saved, &particles, &ratios)))
+        .unwrap();
     let a = s.solve(&p(0.01), &r, 1e-8, 300).unwrap();
     let b = t.solve(&p(0.01), &r, 1e-8, 300).unwrap();
     assert_eq!(a.iterations, b.iterations);

@@ -72,7 +72,7 @@ pub use drag::DragTable;
 
 use crate::config::{validate_field, Case, DipoleInteractions, Fidelity, FieldConfig};
 use crate::electric::materials::Material;
-use crate::electric::{DepLoad, ElectricBoundary, ElectricSolver};
+use crate::electric::{DepLoad, ElectricBoundary, ElectricSolver, WarmStart};
 use crate::error::{Error, Result};
 use crate::flow::StokesSolver;
 use crate::geometry::Circle;
@@ -1092,8 +1092,12 @@ impl Simulation {
                 w.f64s(&dns.resistance_radius);
                 // The electric solution, only with warm starts: a cold start recomputes it
                 // identically from the configuration.
+                // (Its configuration, the particles at `solved_pos` with the permittivity ratios
+                // of `solved_frequency`, is rebuilt from those on restoring.)
                 let warm = match dns.electric.warm_start() {
-                    Some(phi) if self.physics.electric_warm_start && dns.solved => Some(phi),
+                    Some(warm) if self.physics.electric_warm_start && dns.solved => {
+                        Some(warm.potential)
+                    }
                     _ => None,
                 };
                 w.bool(warm.is_some());
@@ -1165,6 +1169,18 @@ impl Simulation {
                             "saved state holds a non-finite potential".into(),
                         ));
                     }
+                    let finite = solved_pos
+                        .iter()
+                        .all(|p| p.x.is_finite() && p.y.is_finite())
+                        && solved_frequency.is_finite()
+                        && solved_frequency > 0.0;
+                    if !finite {
+                        return Err(Error::State(
+                            "saved state holds a non-finite position or a frequency <= 0 of its \
+                             electric solution"
+                                .into(),
+                        ));
+                    }
                     Some(SavedElectric {
                         solved_pos,
                         solved_frequency,
@@ -1199,6 +1215,28 @@ impl Simulation {
         self.angle = angle;
         self.loads = loads;
         self.history = history;
+        // The configuration of a saved electric solution, as the solve saw it: the particles at
+        // the solved positions, the permittivity ratios of the solved frequency (the arithmetic
+        // of `Physics::set_frequency`).
+        let physics = &self.physics;
+        let warm_configuration = dns_parts
+            .as_ref()
+            .and_then(|parts| parts.electric.as_ref())
+            .map(|e| {
+                let f = e.solved_frequency;
+                let circles: Vec<Circle> = e
+                    .solved_pos
+                    .iter()
+                    .zip(&physics.radii)
+                    .map(|(p, r)| Circle::new(*p, *r))
+                    .collect();
+                let ratios: Vec<_> = physics
+                    .materials
+                    .iter()
+                    .map(|m| m.permittivity(f) / physics.fluid.permittivity(f))
+                    .collect();
+                (circles, ratios)
+            });
         if let (Model::Dns(dns), Some(parts)) = (&mut self.physics.model, dns_parts) {
             dns.resistance_valid = parts.resistance_valid;
             dns.resistance = parts.resistance;
@@ -1206,8 +1244,15 @@ impl Simulation {
             dns.resistance_radius = parts.resistance_radius;
             match parts.electric {
                 Some(e) => {
+                    let (circles, ratios) = warm_configuration
+                        .as_ref()
+                        .expect("built above from the same saved electric part");
                     dns.electric
-                        .set_warm_start(Some(&e.phi))
+                        .set_warm_start(Some(WarmStart {
+                            potential: &e.phi,
+                            particles: circles,
+                            permittivity_ratio: ratios,
+                        }))
                         .expect("a saved potential of the grid's length with finite values");
                     dns.solved = true;
                     dns.solved_pos = e.solved_pos;

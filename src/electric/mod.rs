@@ -13,10 +13,11 @@ pub mod dipole;
 pub mod materials;
 pub mod multigrid;
 pub mod multipole;
+pub mod predictor;
 pub mod solver;
 pub mod stress;
 
 pub use assembly::Scheme;
 pub use case::{case_forces, CaseForces, ParticleForce};
-pub use solver::{BoundaryPotential, ElectricBoundary, ElectricSolver};
+pub use solver::{BoundaryPotential, ElectricBoundary, ElectricSolver, WarmStart};
 pub use stress::{DepLoad, StressWindow};

@@ -3,6 +3,7 @@
 
 use super::assembly::{CellRegion, Discretisation, Scheme, C64};
 use super::multigrid::{FusedOperator, Multigrid};
+use super::predictor::MovePredictor;
 use super::stress::{self, DepLoad, StressWindow};
 use crate::error::{Error, Result};
 use crate::geometry::Circle;
@@ -20,9 +21,9 @@ const LOCAL_MARGIN: usize = 2;
 const PRE_SWEEPS: usize = 2;
 const POST_SWEEPS: usize = 2;
 /// Cells around a particle's bounding box included in the warm-start sweeps.
-const WARM_MARGIN: usize = 12;
+const WARM_MARGIN: usize = 8;
 /// Gauss-Seidel sweeps over each particle's box that correct a warm start.
-const WARM_SWEEPS: usize = 30;
+const WARM_SWEEPS: usize = 20;
 
 /// A potential prescribed on the outer boundary, as a function of the boundary point (nondim).
 pub type BoundaryPotential = Arc<dyn Fn(Vector2<f64>) -> C64 + Send + Sync>;
@@ -94,6 +95,23 @@ pub struct ElectricSolver {
     last: SolveStats,
     solved: bool,
     operator_applications: usize,
+    /// The configuration of the last solve (what `phi` is the solution for), and the predictor
+    /// of the change of `phi` when the particles move (warm starts).
+    previous: Vec<Circle>,
+    previous_ratios: Vec<C64>,
+    predictor: MovePredictor,
+}
+
+/// The starting point of a solver's next solve ([`ElectricSolver::warm_start`]): the last
+/// potential and the configuration it solves.
+#[derive(Debug, Clone, Copy)]
+pub struct WarmStart<'a> {
+    /// Cell values of the potential, index `j nx + i`.
+    pub potential: &'a [C64],
+    /// The particles it was solved for.
+    pub particles: &'a [Circle],
+    /// Their permittivity ratios.
+    pub permittivity_ratio: &'a [C64],
 }
 
 impl std::fmt::Debug for ElectricSolver {
@@ -160,6 +178,9 @@ impl ElectricSolver {
             last: SolveStats::default(),
             solved: false,
             operator_applications: 0,
+            previous: Vec::with_capacity(8),
+            previous_ratios: Vec::with_capacity(8),
+            predictor: MovePredictor::with_capacity(8),
         }
     }
 
@@ -191,10 +212,45 @@ impl ElectricSolver {
     ) -> Result<SolveStats> {
         self.check_input(particles, permittivity_ratio, tolerance)?;
         self.assemble(particles, permittivity_ratio);
-        let stats = self.iterate(tolerance, max_iterations)?;
+        self.predict_move(particles, permittivity_ratio);
+        let result = self.iterate(tolerance, max_iterations);
+        // The potential now approximates that of `particles`, converged or not (after a
+        // non-finite value it is zero and `solved` false).
+        self.previous.clear();
+        self.previous.extend_from_slice(particles);
+        self.previous_ratios.clear();
+        self.previous_ratios.extend_from_slice(permittivity_ratio);
+        let stats = result?;
         self.last = stats;
         self.solved = true;
         Ok(stats)
+    }
+
+    /// Warm start after a move: adds the dipole model's change of the potential (eq. W3,
+    /// [`MovePredictor`]) to the last solution, if the same particles (radii and permittivity
+    /// ratios) have moved in the electrode box. For a 1% move (K = 0.5, 256^2 to 1024^2) the
+    /// initial residual drops from 5e-4 to 3.5e-5, and 1.3e-4 after the local sweeps to 6e-7.
+    fn predict_move(&mut self, particles: &[Circle], ratios: &[C64]) {
+        let same = self.solved
+            && matches!(self.boundary, ElectricBoundary::ElectrodeBox)
+            && self.previous.len() == particles.len()
+            && self.previous_ratios == ratios
+            && self
+                .previous
+                .iter()
+                .zip(particles)
+                .all(|(a, b)| a.radius == b.radius);
+        if same && self.previous != particles {
+            // E = -grad phi~ with phi~ = +-V/2 at y = +-H/2: the applied field is -y (E0 = 1).
+            self.predictor.add_predicted_change(
+                &self.grid,
+                &self.previous,
+                particles,
+                ratios,
+                Vector2::new(0.0, -1.0),
+                &mut self.phi,
+            );
+        }
     }
 
     fn check_input(&self, particles: &[Circle], ratios: &[C64], tolerance: f64) -> Result<()> {
@@ -354,10 +410,9 @@ impl ElectricSolver {
     /// Gauss-Seidel sweeps of `A d = r` (full operator, [`sweep_full`]) over the particle's box
     /// grown by [`WARM_MARGIN`] cells
     /// from `d = 0`, then `phi += d`, `r -= A d` (5-point part over the box and one cell around
-    /// it, corrections wherever they read `d`). Measured (1% move, 1024^2, K = 0.5): 2 sweeps
-    /// over the box grown by 2 cells take the initial residual from 4.6e-4 to 7.3e-5, 30 sweeps
-    /// over the box grown by 12 cells (the default, about one fine-grid sweep at 1024^2) to
-    /// 9.5e-6, so BiCGStab stops after 3 preconditioner applications instead of 4.
+    /// it, corrections wherever they read `d`). Follows the dipole predictor
+    /// ([`predict_move`](Self::predict_move)); residuals measured in docs/electric.md ("Warm
+    /// start").
     fn local_warm_start(&mut self) {
         let (g, nx, ny) = (self.grid, self.grid.nx, self.grid.ny);
         let [r, .., scratch] = &mut self.work;
@@ -584,24 +639,29 @@ impl ElectricSolver {
         self.solved = false;
     }
 
-    /// The potential the next solve starts from (the last solution), or `None` when it starts
-    /// from zero (a new solver, after [`ElectricSolver::reset`], or after a solve that produced a
-    /// non-finite value). With
-    /// [`ElectricSolver::set_warm_start`] it makes a solver's history savable: a solver given the
-    /// same warm start and the same particles returns bit-identical results.
-    pub fn warm_start(&self) -> Option<&[C64]> {
-        self.solved.then_some(&self.phi[..])
+    /// What the next solve starts from: the last solution and the configuration it solves
+    /// (whose move the next solve predicts, eq. W3), or `None` when it starts from zero (a new
+    /// solver, after [`ElectricSolver::reset`], or after a solve that produced a non-finite
+    /// value). With [`ElectricSolver::set_warm_start`] it makes a solver's history savable: a
+    /// solver given the same warm start and the same particles returns bit-identical results.
+    pub fn warm_start(&self) -> Option<WarmStart<'_>> {
+        self.solved.then_some(WarmStart {
+            potential: &self.phi,
+            particles: &self.previous,
+            permittivity_ratio: &self.previous_ratios,
+        })
     }
 
-    /// Sets the potential the next solve starts from: `Some(phi)` (cell values, index `j nx + i`,
-    /// as returned by [`ElectricSolver::warm_start`] or [`ElectricSolver::potential`]), or `None`
-    /// for a cold start. A potential of the wrong length or with a non-finite value is rejected
-    /// and leaves the solver unchanged.
-    pub fn set_warm_start(&mut self, phi: Option<&[C64]>) -> Result<()> {
-        let Some(phi) = phi else {
+    /// Sets what the next solve starts from: `Some(warm)` (as returned by
+    /// [`ElectricSolver::warm_start`]), or `None` for a cold start. A potential of the wrong
+    /// length, a non-finite value, or particles and ratios of different counts are rejected and
+    /// leave the solver unchanged.
+    pub fn set_warm_start(&mut self, warm: Option<WarmStart>) -> Result<()> {
+        let Some(warm) = warm else {
             self.reset();
             return Ok(());
         };
+        let phi = warm.potential;
         if phi.len() != self.phi.len() {
             return Err(Error::State(format!(
                 "a warm start of {} cells for a grid of {} cells",
@@ -614,7 +674,34 @@ impl ElectricSolver {
                 "a warm start with a non-finite potential value".into(),
             ));
         }
+        if warm.particles.len() != warm.permittivity_ratio.len() {
+            return Err(Error::State(format!(
+                "a warm start for {} particles with {} permittivity ratios",
+                warm.particles.len(),
+                warm.permittivity_ratio.len()
+            )));
+        }
+        let finite = warm.particles.iter().all(|c| {
+            c.center.x.is_finite()
+                && c.center.y.is_finite()
+                && c.radius.is_finite()
+                && c.radius > 0.0
+        }) && warm
+            .permittivity_ratio
+            .iter()
+            .all(|r| r.re.is_finite() && r.im.is_finite());
+        if !finite {
+            return Err(Error::State(
+                "a warm start with a non-finite particle, a radius <= 0 or a non-finite ratio"
+                    .into(),
+            ));
+        }
         self.phi.copy_from_slice(phi);
+        self.previous.clear();
+        self.previous.extend_from_slice(warm.particles);
+        self.previous_ratios.clear();
+        self.previous_ratios
+            .extend_from_slice(warm.permittivity_ratio);
         self.solved = true;
         Ok(())
     }

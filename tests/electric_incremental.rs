@@ -34,6 +34,16 @@ fn sequence() -> Vec<(Vec<Circle>, Vec<C64>)> {
             vec![c(2.0, 3.0, 1.2), c(-3.0, -2.5, 0.8), c(0.2, 0.1, 1.0)],
             vec![k(0.2, 0.3); 3],
         ),
+        // One particle moves next to a fixed one, high contrast (coarse faces of the fixed one
+        // near the moved one use the lumped Galerkin coefficient M1g, which reads wider).
+        (
+            vec![c(-1.15, 0.3, 1.0), c(1.0, -0.2, 1.0)],
+            vec![k(1e4, 0.0), k(1e4, 0.0)],
+        ),
+        (
+            vec![c(-1.3, 0.25, 1.0), c(1.0, -0.2, 1.0)],
+            vec![k(1e4, 0.0), k(1e4, 0.0)],
+        ),
         (vec![c(-4.1, 3.6, 0.8)], vec![k(50.0, -20.0)]),
         (vec![], vec![]),
         (

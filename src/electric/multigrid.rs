@@ -7,7 +7,10 @@
 //! centre to the next passes through half a fine link, one full fine link and half a fine link
 //! in series (eq. M1, `1/G_row = (1/2)/a_1 + 1/a_2 + (1/2)/a_3`); the rows add in parallel.
 //! This keeps jumps of the coefficient of many orders of magnitude where they are, which a
-//! rediscretisation from a smeared coefficient would not. Prolongation is the tensor product of
+//! rediscretisation from a smeared coefficient would not. Where the fine faces that M1 combines
+//! differ by more than a factor [`GALERKIN_CONTRAST`] (next to a conductive or insulating
+//! particle), the coarse face gets instead the Galerkin coefficient of `P^T A5 P` lumped to the
+//! 5-point form (eq. M1g, [`galerkin_crossing`]). Prolongation is the tensor product of
 //! operator-dependent 1D weights (eq. M2; 3/4, 1/4 in a uniform medium, mirrored at walls with
 //! the sign of the wall condition), restriction its transpose, smoothing red-black Gauss-Seidel,
 //! reversed after the coarse correction, and the coarsest level is solved exactly: the V-cycle is
@@ -415,7 +418,7 @@ impl Multigrid {
         self.levels.len()
     }
 
-    /// Sets the fine operator and builds the coarse ones (eq. M1).
+    /// Sets the fine operator and builds the coarse ones (eqs. M1, M1g).
     pub fn set_operator(&mut self, ax: &[C64], ay: &[C64]) {
         let (nx, ny) = (self.levels[0].nx, self.levels[0].ny);
         self.set_operator_region(ax, ay, Some(CellRegion::all(nx, ny)));
@@ -424,9 +427,9 @@ impl Multigrid {
     /// Like [`set_operator`](Self::set_operator) when only the faces touching the cells of
     /// `changed` differ from the operator of the last call (`None`: no face changed): only the
     /// coarse faces, diagonals and weights that depend on them are recomputed, level by level
-    /// (a coarse face depends on the fine faces within one coarse cell of it, a weight on the
-    /// faces within two cells along its line), with the same arithmetic as a full rebuild, so
-    /// the hierarchy is bit-identical to it.
+    /// (a coarse face depends on the fine faces within one coarse cell of it by M1, within
+    /// [`COARSE_REACH`] coarse cells by M1g; a weight on the faces within two cells along its
+    /// line), with the same arithmetic as a full rebuild, so the hierarchy is bit-identical to it.
     pub fn set_operator_region(&mut self, ax: &[C64], ay: &[C64], changed: Option<CellRegion>) {
         let Some(mut u) = changed else {
             return;
@@ -450,14 +453,20 @@ impl Multigrid {
             let (f, c) = (&mut fine[l - 1], &mut coarse[0]);
             let (nxc, nyc) = (c.nx, c.ny);
             prolongation_weights(f, nxc, nyc, u.grown(3, f.nx, f.ny));
-            u = CellRegion {
+            let halved = CellRegion {
                 i0: u.i0 / 2,
                 i1: u.i1 / 2,
                 j0: u.j0 / 2,
                 j1: u.j1 / 2,
-            }
-            .grown(2, nxc, nyc);
-            coarsen(f, c, u);
+            };
+            u = halved.grown(COARSE_REACH, nxc, nyc);
+            coarsen(
+                f,
+                c,
+                u,
+                halved.grown(2, nxc, nyc),
+                (self.mirror_x, self.mirror_y),
+            );
             c.update_diagonal(u.grown(1, nxc, nyc));
         }
         if let Some(lu) = &mut self.direct {
@@ -753,14 +762,27 @@ fn prolong_red_row(f: &Level, x: &mut [C64], jf: usize, c: &Level, mx: f64, my: 
 }
 
 /// Coarse face coefficients from fine ones (eq. M1), for the faces touching the cells of `r`.
-fn coarsen(f: &Level, c: &mut Level, r: CellRegion) {
+///
+/// M1 reads the fine faces within one coarse cell of a coarse face, the lumped Galerkin
+/// coefficient (M1g) farther: `r` holds the cells whose faces may have changed by M1 or M1g,
+/// `m1` the smaller region beyond which only the M1g faces can have changed, so between the two
+/// only faces with a high contrast (which decides M1g, from the same faces as M1) are rebuilt.
+fn coarsen(f: &Level, c: &mut Level, r: CellRegion, m1: CellRegion, mirror: (f64, f64)) {
     let (nxf, nyf) = (f.nx, f.ny);
     let (nxc, nyc) = (c.nx, c.ny);
+    let in_m1 = |ic: usize, jc: usize, along_x: bool| {
+        let (ei, ej) = if along_x { (1, 0) } else { (0, 1) };
+        (m1.i0..=m1.i1 + ei).contains(&ic) && (m1.j0..=m1.j1 + ej).contains(&jc)
+    };
     // Number of fine cells in coarse column I / row J.
     let wide = |i: usize, n: usize| 2 * i + 1 < n;
     // Vertical coarse faces: coarse line I at fine line 2I (or nxf for the right wall).
     for jc in r.j0..=r.j1 {
         for ic in r.i0..=r.i1 + 1 {
+            let galerkin = ic > 0 && ic < nxc && high_contrast(f, 2 * ic, 2 * jc, true);
+            if !galerkin && !in_m1(ic, jc, true) {
+                continue;
+            }
             let mut g = ZERO;
             for jf in [2 * jc, 2 * jc + 1] {
                 if jf >= nyf {
@@ -788,12 +810,20 @@ fn coarsen(f: &Level, c: &mut Level, r: CellRegion) {
                     }
                 };
             }
+            // High contrast across an interior coarse face: lumped Galerkin coefficient (M1g).
+            if galerkin {
+                g = galerkin_crossing(f, (nxc, nyc), mirror, (ic - 1, jc), true);
+            }
             c.ax[jc * (nxc + 1) + ic] = g;
         }
     }
     // Horizontal coarse faces.
     for jc in r.j0..=r.j1 + 1 {
         for ic in r.i0..=r.i1 {
+            let galerkin = jc > 0 && jc < nyc && high_contrast(f, 2 * ic, 2 * jc, false);
+            if !galerkin && !in_m1(ic, jc, false) {
+                continue;
+            }
             let mut g = ZERO;
             for i_f in [2 * ic, 2 * ic + 1] {
                 if i_f >= nxf {
@@ -821,9 +851,249 @@ fn coarsen(f: &Level, c: &mut Level, r: CellRegion) {
                     }
                 };
             }
+            if galerkin {
+                g = galerkin_crossing(f, (nxc, nyc), mirror, (ic, jc - 1), false);
+            }
             c.ay[jc * nxc + ic] = g;
         }
     }
+}
+
+/// Contrast of the fine face coefficients (largest over smallest nonzero modulus) above which
+/// a coarse face gets the lumped Galerkin coefficient (M1g) instead of the series/parallel one
+/// (M1). Measured thresholds 4, 10, 100 and 1000 gave the same iteration counts for the
+/// benchmark's ratios 1e4 and 1e-4 (whose interfaces have contrasts of about 1e4), and leave
+/// K = 0.5 (ratio 3) and the complex case (|ratio| 4.1) on M1, where the lumped Galerkin
+/// coefficient is worse (COCG 9 -> 10-11 iterations).
+const GALERKIN_CONTRAST: f64 = 10.0;
+
+/// How far (in coarse cells) a change of the fine faces of a region reaches into the coarse
+/// faces: M1 reads the fine faces within one coarse cell, the lumped Galerkin coefficient (M1g)
+/// the weights and faces of the fine cells up to 8-9 fine cells from the coarse face (pairs up
+/// to two coarse cells apart, supports of four fine cells, weights reading two more).
+const COARSE_REACH: usize = 5;
+
+/// Whether the fine face coefficients that M1 combines into the interior coarse face at fine
+/// line `i` (x-face: fine faces `i - 1 ..= i + 1` along x on fine rows `j`, `j + 1`; y-face
+/// likewise) differ by more than [`GALERKIN_CONTRAST`]. Symmetric about the coarse face (mirror
+/// symmetry).
+#[inline]
+fn high_contrast(f: &Level, i: usize, j: usize, along_x: bool) -> bool {
+    let (nx, ny) = (f.nx, f.ny);
+    let (n_along, n_across) = if along_x { (nx, ny) } else { (ny, nx) };
+    let face = |a: usize, r: usize| {
+        if along_x {
+            f.ax[r * (nx + 1) + a]
+        } else {
+            f.ay[a * nx + r]
+        }
+    };
+    let (line, row) = if along_x { (i, j) } else { (j, i) };
+    let last = (line + 1).min(n_along - 1);
+    let rows = row..=(row + 1).min(n_across - 1);
+    let first = face(line, row);
+    // Most faces lie in a uniform medium: no moduli needed there.
+    if rows
+        .clone()
+        .all(|r| (line - 1..=last).all(|a| face(a, r) == first))
+    {
+        return false;
+    }
+    let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
+    for r in rows {
+        for a in line - 1..=last {
+            let m = face(a, r).norm_sqr();
+            if m > 0.0 {
+                lo = lo.min(m);
+                hi = hi.max(m);
+            }
+        }
+    }
+    hi > GALERKIN_CONTRAST * GALERKIN_CONTRAST * lo
+}
+
+/// Prolongation entries of fine cell `(i, j)`: its (up to) four coarse parents `(ic, jc)` and
+/// weights, as applied by [`prolong_red_row`] (a mirrored parent beyond a wall folded onto the
+/// own one, so it appears once); unused slots have `ic == usize::MAX`.
+#[inline]
+fn prolongation_entries(
+    f: &Level,
+    nc: (usize, usize),
+    mirror: (f64, f64),
+    (i, j): (usize, usize),
+) -> [((usize, usize), C64); 4] {
+    let k = j * f.nx + i;
+    let (i0, i1, sx) = parents(i, nc.0, mirror.0);
+    let (j0, j1, sy) = parents(j, nc.1, mirror.1);
+    let (wx, wy) = (f.wx[k], f.wy[k]);
+    let none = ((usize::MAX, usize::MAX), ZERO);
+    // Weights of the two parents along each axis (folded: one parent, both weights).
+    let (x0, x1) = if i0 == i1 {
+        (wx + sx * (1.0 - wx), None)
+    } else {
+        (wx, Some(1.0 - wx))
+    };
+    let (y0, y1) = if j0 == j1 {
+        (wy + sy * (1.0 - wy), None)
+    } else {
+        (wy, Some(1.0 - wy))
+    };
+    [
+        ((i0, j0), x0 * y0),
+        x1.map_or(none, |x1| ((i1, j0), x1 * y0)),
+        y1.map_or(none, |y1| ((i0, j1), x0 * y1)),
+        match (x1, y1) {
+            (Some(x1), Some(y1)) => ((i1, j1), x1 * y1),
+            _ => none,
+        },
+    ]
+}
+
+/// Lumped Galerkin coefficient (eq. M1g) of the interior coarse face between coarse cell `p`
+/// and its neighbour `q` one cell further along x (`along_x`) or y.
+///
+/// The Galerkin operator `A_c = P^T A5 P` of the cell-centred transfer couples coarse cells up
+/// to two apart in each direction (25 points). Lumped to the 5-point face form, every link
+/// `(K, L)` of `A_c` that crosses the coarse line between `p` and `q` (`K` on the side of `p`,
+/// `L` on the side of `q`, at most two cells apart along the axis) and has at least one end in
+/// the row of the face contributes `-A_KL d` (`d` its extent along the axis; half if only one
+/// end is in the row). This keeps the second moment of the stencil along the axis, the flux of
+/// a linear potential, and gives exactly `a` in a uniform medium `a`, like M1.
+///
+/// With `A5 = sum_faces a (e_h - e_g)(e_h - e_g)^T + sum_walls a e_h e_h^T`, every entry is a sum
+/// over fine faces of `a (dP_K)(dP_L)` (`dP` the difference of the prolongation entries across
+/// the face, or the entry itself on a wall face); only fine faces between two of the 4 x 6 fine
+/// cells around the coarse face (4 along the axis) touch both supports of a crossing pair, so one
+/// pass over those faces gathers the whole sum.
+fn galerkin_crossing(
+    f: &Level,
+    nc: (usize, usize),
+    mirror: (f64, f64),
+    p: (usize, usize),
+    along_x: bool,
+) -> C64 {
+    let (nx, ny) = (f.nx, f.ny);
+    // (along, across) coordinates of the face: `p` at `pa`, `q` at `pa + 1`, row `pr`.
+    let (pa, pr) = if along_x { p } else { (p.1, p.0) };
+    let (na, nr) = if along_x { (nx, ny) } else { (ny, nx) };
+    let to_ij = |a: usize, r: usize| if along_x { (a, r) } else { (r, a) };
+    // Weight of the coarse pair (K, L), `K`, `L` in (along, across) coordinates.
+    let pair_weight = |k: (usize, usize), l: (usize, usize)| -> f64 {
+        let (k, l) = if k.0 <= l.0 { (k, l) } else { (l, k) };
+        if k.0 > pa || l.0 <= pa || l.0 - k.0 > 2 {
+            return 0.0;
+        }
+        let d = (l.0 - k.0) as f64;
+        match (k.1 == pr, l.1 == pr) {
+            (true, true) => d,
+            (true, false) if l.1.abs_diff(pr) <= 2 => 0.5 * d,
+            (false, true) if k.1.abs_diff(pr) <= 2 => 0.5 * d,
+            _ => 0.0,
+        }
+    };
+    // Prolongation entries of the 4 x 6 fine cells around the face, in (along, across)
+    // coordinates: cell (a0 + x, r0 + y) at `table[y][x]`.
+    let (a0, a1) = (2 * pa, (2 * pa + 3).min(na - 1));
+    let (r0, r1) = ((2 * pr).saturating_sub(2), (2 * pr + 3).min(nr - 1));
+    let mut table = [[[((usize::MAX, usize::MAX), ZERO); 4]; 4]; 6];
+    for r in r0..=r1 {
+        for a in a0..=a1 {
+            let mut e = prolongation_entries(f, nc, mirror, to_ij(a, r));
+            if !along_x {
+                for (k, _) in e.iter_mut() {
+                    *k = (k.1, k.0);
+                }
+            }
+            table[r - r0][a - a0] = e;
+        }
+    }
+    let entries = |a: usize, r: usize| table[r - r0][a - a0];
+    // Coefficient of the fine face from cell (a, r) to (a + 1, r) / (a, r + 1) in (along,
+    // across) coordinates, or of its wall face.
+    let face_along = |a: usize, r: usize| {
+        let (i, j) = to_ij(a, r);
+        if along_x {
+            f.ax[j * (nx + 1) + i]
+        } else {
+            f.ay[j * nx + i]
+        }
+    };
+    let face_across = |a: usize, r: usize| {
+        let (i, j) = to_ij(a, r);
+        if along_x {
+            f.ay[j * nx + i]
+        } else {
+            f.ax[j * (nx + 1) + i]
+        }
+    };
+    // Sum over pairs of the gathered differences `sum W(K, L) dK dL`.
+    let quadratic = |d: &[((usize, usize), C64)]| -> C64 {
+        let mut s = ZERO;
+        for (x, &(k, dk)) in d.iter().enumerate() {
+            if k.0 == usize::MAX || dk == ZERO {
+                continue;
+            }
+            for &(l, dl) in &d[x + 1..] {
+                if l.0 == usize::MAX || dl == ZERO || l == k {
+                    continue;
+                }
+                let w = pair_weight(k, l);
+                if w != 0.0 {
+                    s += w * (dk * dl);
+                }
+            }
+        }
+        s
+    };
+    // Differences of the entries of two fine cells (`g - h`), merged by coarse cell.
+    let diff = |h: [((usize, usize), C64); 4], g: [((usize, usize), C64); 4]| {
+        let mut d = [((usize::MAX, usize::MAX), ZERO); 8];
+        let mut n = 0;
+        for (k, w) in h {
+            if k.0 != usize::MAX {
+                d[n] = (k, -w);
+                n += 1;
+            }
+        }
+        for (k, w) in g {
+            if k.0 == usize::MAX {
+                continue;
+            }
+            match d[..n].iter_mut().find(|e| e.0 == k) {
+                Some(e) => e.1 += w,
+                None => {
+                    d[n] = (k, w);
+                    n += 1;
+                }
+            }
+        }
+        d
+    };
+    let mut s = ZERO;
+    for r in r0..=r1 {
+        for a in a0..=a1 {
+            let h = entries(a, r);
+            if a < a1 {
+                s += face_along(a + 1, r) * quadratic(&diff(h, entries(a + 1, r)));
+            }
+            if r < r1 {
+                s += face_across(a, r + 1) * quadratic(&diff(h, entries(a, r + 1)));
+            }
+            // Wall faces: the entries themselves.
+            let walls = [
+                (a == 0).then(|| face_along(0, r)),
+                (a + 1 == na).then(|| face_along(na, r)),
+                (r == 0).then(|| face_across(a, 0)),
+                (r + 1 == nr).then(|| face_across(a, nr)),
+            ];
+            for wall in walls.into_iter().flatten() {
+                let mut d = [((usize::MAX, usize::MAX), ZERO); 8];
+                d[..4].copy_from_slice(&h);
+                s += wall * quadratic(&d);
+            }
+        }
+    }
+    -s
 }
 
 /// 1D interpolation weight of the own parent for fine cell `f` on a line with link coefficients
@@ -930,5 +1200,206 @@ fn parents(f: usize, nc: usize, mirror: f64) -> (usize, usize, f64) {
         (ic, ic, mirror)
     } else {
         (ic, other as usize, 1.0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    // Reference: the Galerkin entries one at a time, `(P e_K)^T A5 (P e_L)` summed over the
+    // fine faces, and the lumped crossing sum (M1g) from them.
+    fn pweight(
+        f: &Level,
+        nc: (usize, usize),
+        m: (f64, f64),
+        i: usize,
+        j: usize,
+        ic: usize,
+        jc: usize,
+    ) -> C64 {
+        let k = j * f.nx + i;
+        let (i0, i1, sx) = parents(i, nc.0, m.0);
+        let (j0, j1, sy) = parents(j, nc.1, m.1);
+        let (wx, wy) = (f.wx[k], f.wy[k]);
+        let mut x = ZERO;
+        if ic == i0 {
+            x += wx;
+        }
+        if ic == i1 {
+            x += sx * (1.0 - wx);
+        }
+        if x == ZERO {
+            return ZERO;
+        }
+        let mut y = ZERO;
+        if jc == j0 {
+            y += wy;
+        }
+        if jc == j1 {
+            y += sy * (1.0 - wy);
+        }
+        x * y
+    }
+
+    fn reference(
+        f: &Level,
+        nc: (usize, usize),
+        m: (f64, f64),
+        k: (usize, usize),
+        l: (usize, usize),
+    ) -> C64 {
+        let (nx, ny) = (f.nx, f.ny);
+        // Support of a coarse cell along one axis: fine cells 2I-1 ..= 2I+2.
+        let lo = |a: usize, b: usize| (2 * a.max(b)).saturating_sub(1);
+        let hi = |a: usize, b: usize, n: usize| (2 * a.min(b) + 2).min(n);
+        // A face contributes if it joins a cell of each support (or lies in both): both its cells
+        // lie in the overlap grown by one.
+        let (gi0, gi1) = (
+            lo(k.0, l.0).saturating_sub(1),
+            (hi(k.0, l.0, nx) + 1).min(nx - 1),
+        );
+        let (gj0, gj1) = (
+            lo(k.1, l.1).saturating_sub(1),
+            (hi(k.1, l.1, ny) + 1).min(ny - 1),
+        );
+        if gi0 > gi1 || gj0 > gj1 {
+            return ZERO;
+        }
+        let p = |i: usize, j: usize, c: (usize, usize)| pweight(f, nc, m, i, j, c.0, c.1);
+        let mut s = ZERO;
+        for j in gj0..=gj1 {
+            for i in gi0..=gi1 {
+                let (pk, pl) = (p(i, j, k), p(i, j, l));
+                // East face (or right wall).
+                let ae = f.ax[j * (nx + 1) + i + 1];
+                if i + 1 < nx {
+                    if i < gi1 {
+                        let (qk, ql) = (p(i + 1, j, k), p(i + 1, j, l));
+                        s += ae * (pk - qk) * (pl - ql);
+                    }
+                } else {
+                    s += ae * pk * pl;
+                }
+                if i == 0 {
+                    s += f.ax[j * (nx + 1)] * pk * pl;
+                }
+                let an = f.ay[(j + 1) * nx + i];
+                if j + 1 < ny {
+                    if j < gj1 {
+                        let (qk, ql) = (p(i, j + 1, k), p(i, j + 1, l));
+                        s += an * (pk - qk) * (pl - ql);
+                    }
+                } else {
+                    s += an * pk * pl;
+                }
+                if j == 0 {
+                    s += f.ay[i] * pk * pl;
+                }
+            }
+        }
+        s
+    }
+
+    fn reference_crossing(
+        f: &Level,
+        nc: (usize, usize),
+        m: (f64, f64),
+        p: (usize, usize),
+        along_x: bool,
+    ) -> C64 {
+        // Work in (along, across) coordinates.
+        let (na, nr) = if along_x { (nc.0, nc.1) } else { (nc.1, nc.0) };
+        let (pa, pr) = if along_x { (p.0, p.1) } else { (p.1, p.0) };
+        let cell = |a: i64, r: i64| -> Option<(usize, usize)> {
+            if a < 0 || r < 0 || a >= na as i64 || r >= nr as i64 {
+                None
+            } else if along_x {
+                Some((a as usize, r as usize))
+            } else {
+                Some((r as usize, a as usize))
+            }
+        };
+        let (pa, pr) = (pa as i64, pr as i64);
+        let mut g = ZERO;
+        for (ka, la) in [(pa, pa + 1), (pa, pa + 2), (pa - 1, pa + 1)] {
+            let d = (la - ka) as f64;
+            for dr in -2i64..=2 {
+                // K in the row, L in row + dr; and K in row + dr, L in the row.
+                let w = if dr == 0 { 1.0 } else { 0.5 };
+                let pairs: &[(i64, i64)] = if dr == 0 {
+                    &[(0, 0)]
+                } else {
+                    &[(0, dr), (dr, 0)]
+                };
+                for &(rk, rl) in pairs {
+                    if let (Some(k), Some(l)) = (cell(ka, pr + rk), cell(la, pr + rl)) {
+                        g -= w * d * reference(f, nc, m, k, l);
+                    }
+                }
+            }
+        }
+        g
+    }
+
+    /// Level with face coefficients from a deterministic pseudo-random sequence (complex,
+    /// moduli spanning 1e-4 .. 1e4) and its prolongation weights.
+    fn level(nx: usize, ny: usize, spread: f64) -> Level {
+        let mut f = Level::new(nx, ny, false);
+        let mut state = 12345u64;
+        let mut next = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for v in f.ax.iter_mut().chain(f.ay.iter_mut()) {
+            let m = 10f64.powf(spread * (2.0 * next() - 1.0));
+            *v = C64::from_polar(m, 0.5 * (next() - 0.5));
+        }
+        prolongation_weights(
+            &mut f,
+            nx.div_ceil(2),
+            ny.div_ceil(2),
+            CellRegion::all(nx, ny),
+        );
+        f
+    }
+
+    #[test]
+    fn galerkin_crossing_matches_entrywise_sum() {
+        for (nx, ny) in [(12, 10), (11, 9)] {
+            let f = level(nx, ny, 4.0);
+            let nc = (nx.div_ceil(2), ny.div_ceil(2));
+            for mirror in [(-1.0, -1.0), (1.0, -1.0)] {
+                for jc in 0..nc.1 {
+                    for ic in 0..nc.0 {
+                        for along_x in [true, false] {
+                            if (along_x && ic + 1 >= nc.0) || (!along_x && jc + 1 >= nc.1) {
+                                continue;
+                            }
+                            let g = galerkin_crossing(&f, nc, mirror, (ic, jc), along_x);
+                            let r = reference_crossing(&f, nc, mirror, (ic, jc), along_x);
+                            assert!((g - r).norm() <= 1e-12 * r.norm().max(1.0), "{g} {r}");
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn galerkin_crossing_of_a_uniform_medium_is_its_coefficient() {
+        let a = C64::new(2.5, -0.5);
+        let mut f = Level::new(16, 12, false);
+        f.ax.iter_mut().chain(f.ay.iter_mut()).for_each(|v| *v = a);
+        prolongation_weights(&mut f, 8, 6, CellRegion::all(16, 12));
+        // Away from the walls (there the mirrored weights make it differ, as M1 does not).
+        for p in [(2, 2), (3, 2), (4, 3)] {
+            for along_x in [true, false] {
+                let g = galerkin_crossing(&f, (8, 6), (-1.0, 1.0), p, along_x);
+                assert!((g - a).norm() < 1e-14, "{g}");
+            }
+        }
     }
 }

@@ -776,95 +776,86 @@ fn coarsen(f: &Level, c: &mut Level, r: CellRegion, m1: CellRegion, mirror: (f64
     };
     // Number of fine cells in coarse column I / row J.
     let wide = |i: usize, n: usize| 2 * i + 1 < n;
-    // Vertical coarse faces: coarse line I at fine line 2I (or nxf for the right wall).
-    for jc in r.j0..=r.j1 {
-        for ic in r.i0..=r.i1 + 1 {
-            let galerkin = ic > 0 && ic < nxc && high_contrast(f, 2 * ic, 2 * jc, true);
-            if !galerkin && !in_m1(ic, jc, true) {
-                continue;
+    // Coarse face on coarse line `ic` (of `nc`; `n` fine cells along the axis) from the fine
+    // faces `a(row, k)` of the (one or two) fine rows crossing it: M1, or M1g (`galerkin`,
+    // given the coarse cell before the face) where M1's faces have a high contrast; `None`
+    // if it need not be rebuilt (outside `m1` and M1).
+    let face = |ic: usize,
+                n: usize,
+                nc: usize,
+                rows: usize,
+                rebuild: bool,
+                a: &dyn Fn(usize, usize) -> C64,
+                galerkin: &dyn Fn() -> C64|
+     -> Option<C64> {
+        let mut g = ZERO;
+        if ic == 0 || ic == nc {
+            if !rebuild {
+                return None;
             }
-            let mut g = ZERO;
-            for jf in [2 * jc, 2 * jc + 1] {
-                if jf >= nyf {
-                    continue;
-                }
-                let fx = |i: usize| f.ax[jf * (nxf + 1) + i];
-                g += if ic == 0 {
-                    if wide(0, nxf) {
-                        series(&[(fx(0), 1.0), (fx(1), 0.5)])
-                    } else {
-                        series(&[(fx(0), 1.0)])
-                    }
-                } else if ic == nxc {
-                    if wide(nxc - 1, nxf) {
-                        series(&[(fx(nxf), 1.0), (fx(nxf - 1), 0.5)])
-                    } else {
-                        series(&[(fx(nxf), 1.0)])
-                    }
+            let (wall, inner) = if ic == 0 { (0, 1) } else { (n, n - 1) };
+            for row in 0..rows {
+                g += if wide(if ic == 0 { 0 } else { nc - 1 }, n) {
+                    series(&[(a(row, wall), 1.0), (a(row, inner), 0.5)])
                 } else {
-                    let line = 2 * ic;
-                    if wide(ic, nxf) {
-                        series(&[(fx(line - 1), 0.5), (fx(line), 1.0), (fx(line + 1), 0.5)])
-                    } else {
-                        series(&[(fx(line - 1), 0.5), (fx(line), 1.0)])
-                    }
+                    series(&[(a(row, wall), 1.0)])
                 };
             }
-            // High contrast across an interior coarse face: lumped Galerkin coefficient (M1g).
-            if galerkin {
-                g = galerkin_crossing(f, (nxc, nyc), mirror, (ic - 1, jc), true);
+            return Some(g);
+        }
+        let line = 2 * ic;
+        let w = wide(ic, n);
+        let mut v = [[ZERO; 3]; 2];
+        for (row, v) in v.iter_mut().enumerate().take(rows) {
+            v[0] = a(row, line - 1);
+            v[1] = a(row, line);
+            v[2] = if w { a(row, line + 1) } else { v[1] };
+        }
+        if high_contrast(&v[..rows]) {
+            return Some(galerkin());
+        }
+        if !rebuild {
+            return None;
+        }
+        for v in &v[..rows] {
+            g += if w {
+                series(&[(v[0], 0.5), (v[1], 1.0), (v[2], 0.5)])
+            } else {
+                series(&[(v[0], 0.5), (v[1], 1.0)])
+            };
+        }
+        Some(g)
+    };
+    // Vertical coarse faces: coarse line I at fine line 2I (or nxf for the right wall).
+    for jc in r.j0..=r.j1 {
+        let (jf, rows) = (2 * jc, if 2 * jc + 1 < nyf { 2 } else { 1 });
+        for ic in r.i0..=r.i1 + 1 {
+            let a = |row: usize, i: usize| f.ax[(jf + row) * (nxf + 1) + i];
+            let galerkin = || galerkin_crossing(f, (nxc, nyc), mirror, (ic - 1, jc), true);
+            if let Some(g) = face(ic, nxf, nxc, rows, in_m1(ic, jc, true), &a, &galerkin) {
+                c.ax[jc * (nxc + 1) + ic] = g;
             }
-            c.ax[jc * (nxc + 1) + ic] = g;
         }
     }
     // Horizontal coarse faces.
     for jc in r.j0..=r.j1 + 1 {
         for ic in r.i0..=r.i1 {
-            let galerkin = jc > 0 && jc < nyc && high_contrast(f, 2 * ic, 2 * jc, false);
-            if !galerkin && !in_m1(ic, jc, false) {
-                continue;
+            let (i_f, rows) = (2 * ic, if 2 * ic + 1 < nxf { 2 } else { 1 });
+            let a = |col: usize, j: usize| f.ay[j * nxf + i_f + col];
+            let galerkin = || galerkin_crossing(f, (nxc, nyc), mirror, (ic, jc - 1), false);
+            if let Some(g) = face(jc, nyf, nyc, rows, in_m1(ic, jc, false), &a, &galerkin) {
+                c.ay[jc * nxc + ic] = g;
             }
-            let mut g = ZERO;
-            for i_f in [2 * ic, 2 * ic + 1] {
-                if i_f >= nxf {
-                    continue;
-                }
-                let fy = |j: usize| f.ay[j * nxf + i_f];
-                g += if jc == 0 {
-                    if wide(0, nyf) {
-                        series(&[(fy(0), 1.0), (fy(1), 0.5)])
-                    } else {
-                        series(&[(fy(0), 1.0)])
-                    }
-                } else if jc == nyc {
-                    if wide(nyc - 1, nyf) {
-                        series(&[(fy(nyf), 1.0), (fy(nyf - 1), 0.5)])
-                    } else {
-                        series(&[(fy(nyf), 1.0)])
-                    }
-                } else {
-                    let line = 2 * jc;
-                    if wide(jc, nyf) {
-                        series(&[(fy(line - 1), 0.5), (fy(line), 1.0), (fy(line + 1), 0.5)])
-                    } else {
-                        series(&[(fy(line - 1), 0.5), (fy(line), 1.0)])
-                    }
-                };
-            }
-            if galerkin {
-                g = galerkin_crossing(f, (nxc, nyc), mirror, (ic, jc - 1), false);
-            }
-            c.ay[jc * nxc + ic] = g;
         }
     }
 }
 
 /// Contrast of the fine face coefficients (largest over smallest nonzero modulus) above which
 /// a coarse face gets the lumped Galerkin coefficient (M1g) instead of the series/parallel one
-/// (M1). Measured thresholds 4, 10, 100 and 1000 gave the same iteration counts for the
-/// benchmark's ratios 1e4 and 1e-4 (whose interfaces have contrasts of about 1e4), and leave
-/// K = 0.5 (ratio 3) and the complex case (|ratio| 4.1) on M1, where the lumped Galerkin
-/// coefficient is worse (COCG 9 -> 10-11 iterations).
+/// (M1). The benchmark's interfaces have contrasts of about 1e4 (ratios 1e4, 1e-4), 4.1 (the
+/// complex case) and 3 (K = 0.5, where M1g on every non-uniform face was worse: COCG 9 -> 10-11
+/// iterations). Thresholds 4 and 1000 changed COCG counts by one at most, no BiCGStab cold
+/// count; 10 stays well clear of the K = 0.5 contrast.
 const GALERKIN_CONTRAST: f64 = 10.0;
 
 /// How far (in coarse cells) a change of the fine faces of a region reaches into the coarse
@@ -873,40 +864,22 @@ const GALERKIN_CONTRAST: f64 = 10.0;
 /// to two coarse cells apart, supports of four fine cells, weights reading two more).
 const COARSE_REACH: usize = 5;
 
-/// Whether the fine face coefficients that M1 combines into the interior coarse face at fine
-/// line `i` (x-face: fine faces `i - 1 ..= i + 1` along x on fine rows `j`, `j + 1`; y-face
-/// likewise) differ by more than [`GALERKIN_CONTRAST`]. Symmetric about the coarse face (mirror
-/// symmetry).
+/// Whether the fine face coefficients that M1 combines into an interior coarse face (the
+/// faces `line - 1 ..= line + 1` along each of the fine rows crossing it; symmetric about the
+/// coarse face, as mirror symmetry needs) differ by more than [`GALERKIN_CONTRAST`].
 #[inline]
-fn high_contrast(f: &Level, i: usize, j: usize, along_x: bool) -> bool {
-    let (nx, ny) = (f.nx, f.ny);
-    let (n_along, n_across) = if along_x { (nx, ny) } else { (ny, nx) };
-    let face = |a: usize, r: usize| {
-        if along_x {
-            f.ax[r * (nx + 1) + a]
-        } else {
-            f.ay[a * nx + r]
-        }
-    };
-    let (line, row) = if along_x { (i, j) } else { (j, i) };
-    let last = (line + 1).min(n_along - 1);
-    let rows = row..=(row + 1).min(n_across - 1);
-    let first = face(line, row);
+fn high_contrast(v: &[[C64; 3]]) -> bool {
+    let first = v[0][0];
     // Most faces lie in a uniform medium: no moduli needed there.
-    if rows
-        .clone()
-        .all(|r| (line - 1..=last).all(|a| face(a, r) == first))
-    {
+    if v.iter().flatten().all(|&a| a == first) {
         return false;
     }
     let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
-    for r in rows {
-        for a in line - 1..=last {
-            let m = face(a, r).norm_sqr();
-            if m > 0.0 {
-                lo = lo.min(m);
-                hi = hi.max(m);
-            }
+    for a in v.iter().flatten() {
+        let m = a.norm_sqr();
+        if m > 0.0 {
+            lo = lo.min(m);
+            hi = hi.max(m);
         }
     }
     hi > GALERKIN_CONTRAST * GALERKIN_CONTRAST * lo

@@ -950,37 +950,73 @@ fn galerkin_crossing(
     let (pa, pr) = if along_x { p } else { (p.1, p.0) };
     let (na, nr) = if along_x { (nx, ny) } else { (ny, nx) };
     let to_ij = |a: usize, r: usize| if along_x { (a, r) } else { (r, a) };
-    // Weight of the coarse pair (K, L), `K`, `L` in (along, across) coordinates.
-    let pair_weight = |k: (usize, usize), l: (usize, usize)| -> f64 {
-        let (k, l) = if k.0 <= l.0 { (k, l) } else { (l, k) };
-        if k.0 > pa || l.0 <= pa || l.0 - k.0 > 2 {
-            return 0.0;
-        }
-        let d = (l.0 - k.0) as f64;
-        match (k.1 == pr, l.1 == pr) {
-            (true, true) => d,
-            (true, false) if l.1.abs_diff(pr) <= 2 => 0.5 * d,
-            (false, true) if k.1.abs_diff(pr) <= 2 => 0.5 * d,
-            _ => 0.0,
-        }
-    };
-    // Prolongation entries of the 4 x 6 fine cells around the face, in (along, across)
-    // coordinates: cell (a0 + x, r0 + y) at `table[y][x]`.
+    // Prolongation entries of the 4 x 6 fine cells around the face, each coarse parent by its
+    // local index in the 4 x 5 coarse cells `(pa - 1 ..= pa + 2) x (pr - 2 ..= pr + 2)` (see
+    // [`CROSSING_WEIGHTS`]); cell (a0 + x, r0 + y) at `table[y][x]`.
     let (a0, a1) = (2 * pa, (2 * pa + 3).min(na - 1));
     let (r0, r1) = ((2 * pr).saturating_sub(2), (2 * pr + 3).min(nr - 1));
-    let mut table = [[[((usize::MAX, usize::MAX), ZERO); 4]; 4]; 6];
+    let mut table = [[[(NO_PARENT, ZERO); 4]; 4]; 6];
     for r in r0..=r1 {
         for a in a0..=a1 {
-            let mut e = prolongation_entries(f, nc, mirror, to_ij(a, r));
-            if !along_x {
-                for (k, _) in e.iter_mut() {
-                    *k = (k.1, k.0);
+            let e = prolongation_entries(f, nc, mirror, to_ij(a, r));
+            let t = &mut table[r - r0][a - a0];
+            for (slot, ((ic, jc), w)) in t.iter_mut().zip(e) {
+                if ic != usize::MAX {
+                    let (ka, kr) = if along_x { (ic, jc) } else { (jc, ic) };
+                    *slot = ((ka + 1 - pa) + 4 * (kr + 2 - pr), w);
                 }
             }
-            table[r - r0][a - a0] = e;
         }
     }
-    let entries = |a: usize, r: usize| table[r - r0][a - a0];
+    // `sum W(K, L) dK dL` over the pairs of coarse cells whose prolongation entries differ
+    // across a fine face (`d` the differences, dense by local index, `touched` the indices).
+    let mut d = [ZERO; 20];
+    let quadratic = |h: &[(usize, C64); 4], g: Option<&[(usize, C64); 4]>, d: &mut [C64; 20]| {
+        let mut touched = [0usize; 8];
+        let mut n = 0;
+        let mut seen = 0u32;
+        let mut add = |k: usize, w: C64, d: &mut [C64; 20]| {
+            if k != NO_PARENT {
+                if seen & (1 << k) == 0 {
+                    seen |= 1 << k;
+                    touched[n] = k;
+                    n += 1;
+                }
+                d[k] += w;
+            }
+        };
+        match g {
+            Some(g) => {
+                for &(k, w) in h {
+                    add(k, -w, d);
+                }
+                for &(k, w) in g {
+                    add(k, w, d);
+                }
+            }
+            None => {
+                for &(k, w) in h {
+                    add(k, w, d);
+                }
+            }
+        }
+        let mut s = ZERO;
+        for x in 0..n {
+            let k = touched[x];
+            let row = &CROSSING_WEIGHTS[k];
+            let mut t = ZERO;
+            for &l in &touched[x + 1..n] {
+                if row[l] != 0.0 {
+                    t += row[l] * d[l];
+                }
+            }
+            s += d[k] * t;
+        }
+        for &k in &touched[..n] {
+            d[k] = ZERO;
+        }
+        s
+    };
     // Coefficient of the fine face from cell (a, r) to (a + 1, r) / (a, r + 1) in (along,
     // across) coordinates, or of its wall face.
     let face_along = |a: usize, r: usize| {
@@ -999,58 +1035,17 @@ fn galerkin_crossing(
             f.ax[j * (nx + 1) + i]
         }
     };
-    // Sum over pairs of the gathered differences `sum W(K, L) dK dL`.
-    let quadratic = |d: &[((usize, usize), C64)]| -> C64 {
-        let mut s = ZERO;
-        for (x, &(k, dk)) in d.iter().enumerate() {
-            if k.0 == usize::MAX || dk == ZERO {
-                continue;
-            }
-            for &(l, dl) in &d[x + 1..] {
-                if l.0 == usize::MAX || dl == ZERO || l == k {
-                    continue;
-                }
-                let w = pair_weight(k, l);
-                if w != 0.0 {
-                    s += w * (dk * dl);
-                }
-            }
-        }
-        s
-    };
-    // Differences of the entries of two fine cells (`g - h`), merged by coarse cell.
-    let diff = |h: [((usize, usize), C64); 4], g: [((usize, usize), C64); 4]| {
-        let mut d = [((usize::MAX, usize::MAX), ZERO); 8];
-        let mut n = 0;
-        for (k, w) in h {
-            if k.0 != usize::MAX {
-                d[n] = (k, -w);
-                n += 1;
-            }
-        }
-        for (k, w) in g {
-            if k.0 == usize::MAX {
-                continue;
-            }
-            match d[..n].iter_mut().find(|e| e.0 == k) {
-                Some(e) => e.1 += w,
-                None => {
-                    d[n] = (k, w);
-                    n += 1;
-                }
-            }
-        }
-        d
-    };
     let mut s = ZERO;
     for r in r0..=r1 {
         for a in a0..=a1 {
-            let h = entries(a, r);
+            let h = &table[r - r0][a - a0];
             if a < a1 {
-                s += face_along(a + 1, r) * quadratic(&diff(h, entries(a + 1, r)));
+                let g = &table[r - r0][a + 1 - a0];
+                s += face_along(a + 1, r) * quadratic(h, Some(g), &mut d);
             }
             if r < r1 {
-                s += face_across(a, r + 1) * quadratic(&diff(h, entries(a, r + 1)));
+                let g = &table[r + 1 - r0][a - a0];
+                s += face_across(a, r + 1) * quadratic(h, Some(g), &mut d);
             }
             // Wall faces: the entries themselves.
             let walls = [
@@ -1060,13 +1055,45 @@ fn galerkin_crossing(
                 (r + 1 == nr).then(|| face_across(a, nr)),
             ];
             for wall in walls.into_iter().flatten() {
-                let mut d = [((usize::MAX, usize::MAX), ZERO); 8];
-                d[..4].copy_from_slice(&h);
-                s += wall * quadratic(&d);
+                s += wall * quadratic(h, None, &mut d);
             }
         }
     }
     -s
+}
+
+/// Local index of "no parent" in [`galerkin_crossing`].
+const NO_PARENT: usize = usize::MAX;
+
+/// Weights `W(K, L)` of the lumped Galerkin coefficient (M1g) for the 4 x 5 coarse cells around
+/// a coarse face, local index `x + 4 y` for the cell `(pa - 1 + x, pr - 2 + y)` in (along,
+/// across) coordinates, the face between `x = 1` and `x = 2` in row `y = 2`: the extent `d`
+/// along the axis of a link that crosses the face's line (`d <= 2`), times 1 if both ends are in
+/// the row, 1/2 if one is, 0 otherwise.
+const CROSSING_WEIGHTS: [[f64; 20]; 20] = crossing_weights();
+
+const fn crossing_weights() -> [[f64; 20]; 20] {
+    let mut w = [[0.0; 20]; 20];
+    let mut k = 0;
+    while k < 20 {
+        let mut l = 0;
+        while l < 20 {
+            let (kx, ky, lx, ly) = (k % 4, k / 4, l % 4, l / 4);
+            // Order along the axis: `lo` on the side of `p` (x <= 1), `hi` beyond (x >= 2).
+            let (lo, hi) = if kx <= lx { (kx, lx) } else { (lx, kx) };
+            if lo <= 1 && hi >= 2 && hi - lo <= 2 {
+                let d = (hi - lo) as f64;
+                w[k][l] = match (ky == 2, ly == 2) {
+                    (true, true) => d,
+                    (true, false) | (false, true) => 0.5 * d,
+                    _ => 0.0,
+                };
+            }
+            l += 1;
+        }
+        k += 1;
+    }
+    w
 }
 
 /// 1D interpolation weight of the own parent for fine cell `f` on a line with link coefficients

@@ -383,7 +383,8 @@ const LOCAL_SWEEPS: usize = 3;
 /// (cold / warm iterations at 256^2, 512^2, 1024^2), 0 extra: ratio 1e4 6/8/9 cold, ratio 1e-4
 /// 6/7/7, K = 0.5 warm 3; 1 extra: 6/7/7, 6/6/6, 3; 2 extra (default): 6/7/7, 6/6/6, 2;
 /// 3 and 4 extra: no further iteration saved. Each extra sweep costs about a sixth of a fine
-/// sweep over all coarse levels together.
+/// sweep over all coarse levels together. (Measured before the lumped Galerkin coarse faces,
+/// M1g; with them, cold for ratio 1e4: none 6/6/7, one 5/5/6, two 5/5/5.)
 const COARSE_EXTRA_SWEEPS: usize = 2;
 
 /// Coarsening stops at a level of at most this many cells.

@@ -14,10 +14,18 @@
 //! p0_j = K_j a_j^2 E0,  r = x - c_j.                                                      (W2)
 //! ```
 //!
+//! Each particle also responds to the curvature of the others' dipole fields: in complex
+//! coordinates `z = (x - c_j) + i (y - c_j,y)` the quadratic Taylor term of the others' `D_k` about
+//! `c_j` is `Re[q_j z^2]`, `q_j = sum_{k != j} P_k / d_k^3` (`P_k = p_k,x + i p_k,y`,
+//! `d_k = c_j - c_k`; the real and imaginary parts of the phasor moments separately), and a
+//! cylinder answers an incident `Re[q z^n]` with `-K Re[q a^2n / conj(z)^n]` outside and
+//! `-K Re[q z^n]` inside (continuous at `r = a`; the total inside is `(1 - K)` times the
+//! incident field), here for `n = 2` (W2b). The particle's model is `M_j = D_j + Q_j`.
+//!
 //! When the particles move from the centres `c` to `c'`, the warm start adds to the last potential
 //!
 //! ```text
-//! delta(x) = sum_k w_k(x) [D_k(x; c', p') - D_k(x; c, p)]                                 (W3)
+//! delta(x) = sum_k w_k(x) [M_k(x; c', p', q') - M_k(x; c, p, q)]                          (W3)
 //! ```
 //!
 //! tapered by `w_k = 1` within `3 a_k` of the old centre, falling smoothly (a cubic in
@@ -49,6 +57,8 @@ const CONDUCTOR_RATIO: f64 = 1e3;
 pub struct MovePredictor {
     old_moments: Vec<[C64; 2]>,
     new_moments: Vec<[C64; 2]>,
+    old_quad: Vec<[C64; 2]>,
+    new_quad: Vec<[C64; 2]>,
 }
 
 impl MovePredictor {
@@ -57,6 +67,8 @@ impl MovePredictor {
         MovePredictor {
             old_moments: Vec::with_capacity(particles),
             new_moments: Vec::with_capacity(particles),
+            old_quad: Vec::with_capacity(particles),
+            new_quad: Vec::with_capacity(particles),
         }
     }
 
@@ -75,6 +87,8 @@ impl MovePredictor {
         debug_assert!(old.len() == new.len() && new.len() == ratios.len());
         moments(old, ratios, applied, &mut self.old_moments);
         moments(new, ratios, applied, &mut self.new_moments);
+        quadrupoles(old, &self.old_moments, &mut self.old_quad);
+        quadrupoles(new, &self.new_moments, &mut self.new_quad);
         let h = grid.h;
         let conductor = |x: Vector2<f64>| {
             ratios.iter().enumerate().any(|(j, r)| {
@@ -87,6 +101,7 @@ impl MovePredictor {
         };
         let (inner2, outer2) = (TAPER_INNER * TAPER_INNER, TAPER_OUTER * TAPER_OUTER);
         for k in 0..new.len() {
+            let cm = (ratios[k] - 1.0) / (ratios[k] + 1.0);
             let (c0, c1, a) = (old[k].center, new[k].center, old[k].radius);
             let (p0, p1) = (self.old_moments[k], self.new_moments[k]);
             let reach = TAPER_OUTER * a;
@@ -105,12 +120,56 @@ impl MovePredictor {
                         let s = (rho2 - inner2) / (outer2 - inner2);
                         1.0 - s * s * (3.0 - 2.0 * s)
                     };
-                    let change = disturbance(x, c1, a, p1) - disturbance(x, c0, a, p0);
+                    let dipole = disturbance(x, c1, a, p1) - disturbance(x, c0, a, p0);
+                    let quadrupole = quad_response(x, c1, a, self.new_quad[k])
+                        - quad_response(x, c0, a, self.old_quad[k]);
+                    let change = dipole - cm * quadrupole;
                     phi[grid.index(i, j)] += w * change;
                 }
             }
         }
     }
+}
+
+/// Incident quadratic coefficients (W2b) of each particle from the others' dipoles: `D_k =
+/// Re[P_k / w]` with `w = x - c_k` and `P_k = p_x + i p_y` as complex numbers of the plane, whose
+/// quadratic Taylor term about `c_j` is `Re[P_k z^2 / d_k^3]`; `[q of the real parts of the
+/// phasor moments, q of their imaginary parts]`, each a complex number of the plane (not a
+/// phasor).
+fn quadrupoles(circles: &[Circle], p: &[[C64; 2]], out: &mut Vec<[C64; 2]>) {
+    out.clear();
+    for (j, cj) in circles.iter().enumerate() {
+        let (mut cre, mut cim) = (C64::new(0.0, 0.0), C64::new(0.0, 0.0));
+        for (k, ck) in circles.iter().enumerate() {
+            if k == j {
+                continue;
+            }
+            let d = C64::new(cj.center.x - ck.center.x, cj.center.y - ck.center.y);
+            let d3 = d * d * d;
+            let pre = C64::new(p[k][0].re, p[k][1].re);
+            let pim = C64::new(p[k][0].im, p[k][1].im);
+            cre += pre / d3;
+            cim += pim / d3;
+        }
+        out.push([cre, cim]);
+    }
+}
+
+/// The response (W2b) of a cylinder to the incident `Re[q z^2]`, without its factor `-K`:
+/// `a^4 Re[q / conj(z)^2]` outside, `Re[q z^2]` inside; the phasor from the two parts of `q`.
+fn quad_response(x: Vector2<f64>, c: Vector2<f64>, a: f64, q: [C64; 2]) -> C64 {
+    let z = C64::new(x.x - c.x, x.y - c.y);
+    let r2 = z.norm_sqr();
+    // `z` and `q` are complex numbers of the plane; the result combines the phasor parts.
+    let g = |cc: C64| {
+        if r2 >= a * a {
+            let zb = z.conj();
+            (cc / (zb * zb)).re * a.powi(4)
+        } else {
+            (cc * z * z).re
+        }
+    };
+    C64::new(g(q[0]), g(q[1]))
 }
 
 /// (W1): `p.(x - c)/max(|x - c|^2, a^2)`.
@@ -186,6 +245,36 @@ mod tests {
                     assert!(d < 1e-13, "cell ({i}, {j}): {d:e}");
                 }
             }
+        }
+    }
+
+    /// (W2b): the quadratic Taylor term of the other's dipole potential about a centre, checked
+    /// against a central second difference of `D_k` itself, and the continuity of the response.
+    #[test]
+    fn quadratic_term_of_a_neighbour_dipole() {
+        let circles = [
+            Circle::new(Vector2::new(0.3, -0.2), 1.0),
+            Circle::new(Vector2::new(2.1, 1.7), 1.0),
+        ];
+        let p = [[C64::new(0.3, -0.1), C64::new(-0.7, 0.4)]; 2];
+        let mut q = Vec::new();
+        quadrupoles(&circles, &p, &mut q);
+        // The quadratic part of D_2 about c_1 along a direction u: (1/2) u^T H u, and Re[q (s u)^2].
+        let d2 = |x: Vector2<f64>| disturbance(x, circles[1].center, 1.0, p[1]);
+        let c = circles[0].center;
+        let eps = 1e-3;
+        for u in [Vector2::new(1.0, 0.0), Vector2::new(0.6, 0.8)] {
+            let second = (d2(c + eps * u) - 2.0 * d2(c) + d2(c - eps * u)) / (eps * eps);
+            let z = C64::new(u.x, u.y);
+            let model = C64::new((q[0][0] * z * z).re, (q[0][1] * z * z).re);
+            assert!((0.5 * second - model).norm() < 1e-5, "{second} vs {model}");
+        }
+        // Continuous at the surface.
+        for t in [0.3f64, 2.0, 4.0] {
+            let e = Vector2::new(t.cos(), t.sin());
+            let inside = quad_response(c + (1.0 - 1e-12) * e, c, 1.0, q[0]);
+            let outside = quad_response(c + (1.0 + 1e-12) * e, c, 1.0, q[0]);
+            assert!((inside - outside).norm() < 1e-10);
         }
     }
 

@@ -15,12 +15,16 @@
 //! ```
 //!
 //! Each particle also responds to the curvature of the others' dipole fields: in complex
-//! coordinates `z = (x - c_j) + i (y - c_j,y)` the quadratic Taylor term of the others' `D_k` about
-//! `c_j` is `Re[q_j z^2]`, `q_j = sum_{k != j} P_k / d_k^3` (`P_k = p_k,x + i p_k,y`,
-//! `d_k = c_j - c_k`; the real and imaginary parts of the phasor moments separately), and a
-//! cylinder answers an incident `Re[q z^n]` with `-K Re[q a^2n / conj(z)^n]` outside and
-//! `-K Re[q z^n]` inside (continuous at `r = a`; the total inside is `(1 - K)` times the
-//! incident field), here for `n = 2` (W2b). The particle's model is `M_j = D_j + Q_j`.
+//! coordinates of the plane, `z = (x - c_j) + i (y - c_j,y)`, the others' `D_k = Re[P_k / w]`
+//! (`P_k = p_k,x + i p_k,y`, `w = z + d_k`, `d_k = c_j - c_k`; the real and imaginary parts of the
+//! phasor moments separately) have the Taylor terms `Re[q_n z^n]`,
+//! `q_n = sum_{k != j} (-1)^n P_k / d_k^(n+1)`, and a cylinder answers an incident `Re[q z^n]`
+//! with `-K Re[q a^2n / conj(z)^n]` outside and `-K Re[q z^n]` inside (continuous at `r = a`; the
+//! total inside is `(1 - K)` times the incident field). The model includes `n = 2..=4` (W2b):
+//! `M_j = D_j + Q_j`. Residual after the warm start (two particles, 1% move, 256^2 / 512^2):
+//! K = 0.5 8.7e-7 / 7.4e-7 with the dipoles only, 5.5e-7 / 5.3e-7 with `n = 2`, 3.2e-7 / 2.7e-7
+//! up to 3, 2.9e-7 / 2.1e-7 up to 4, 2.8e-7 / 1.9e-7 up to 6; K = 0.8 - 0.4i 3.5e-6 / 3.1e-6,
+//! 2.4e-6 / 2.2e-6, 1.6e-6 / 1.3e-6, 1.5e-6 / 1.1e-6, 1.4e-6 / 1.0e-6.
 //!
 //! When the particles move from the centres `c` to `c'`, the warm start adds to the last potential
 //!
@@ -34,12 +38,13 @@
 //! Gauss-Seidel correction of the warm start does poorly: it spreads a change over the box only
 //! by a few cells per sweep.
 //!
-//! The model ignores the particles' response to the curvature of each other's fields (their
-//! quadrupole and higher moments), and inside a particle that error is weighted by the
-//! particle's permittivity. For a near-conductor (`|eps_p/eps_f| > 1e3`) that made the start worse
-//! than none (ratio 1e4: residual after the local sweeps 5.4e-3 against 1.3e-4), so cells inside
-//! such a particle or within two cells of its surface get no predicted change (measured: ratio
-//! 19, 100 and 1e-4 gain from the full model, 1e4 does not).
+//! The model leaves out the higher orders (and the others' response to each particle's
+//! `Q_j`), and inside a particle that error is weighted by the particle's permittivity. For a
+//! near-conductor (`|eps_p/eps_f| > 1e3`) that made the start worse than none (dipoles only,
+//! ratio 1e4, 256^2: residual after the local sweeps 5.4e-3 against 1.3e-4; with W2b 4.2e-3
+//! at 256^2 and 2.4e-3 at 512^2 against 2.8e-4 and 3.0e-3), so cells inside such a particle or
+//! within two cells of its surface get no predicted change (measured with the dipoles only:
+//! ratios 19, 100 and 1e-4 gain from the full model, 1e4 does not).
 
 use super::assembly::C64;
 use crate::geometry::Circle;
@@ -57,9 +62,16 @@ const CONDUCTOR_RATIO: f64 = 1e3;
 pub struct MovePredictor {
     old_moments: Vec<[C64; 2]>,
     new_moments: Vec<[C64; 2]>,
-    old_quad: Vec<[C64; 2]>,
-    new_quad: Vec<[C64; 2]>,
+    old_incident: Vec<Incident>,
+    new_incident: Vec<Incident>,
 }
+
+/// Highest order `n` of the incident field whose response (W2b) the model includes.
+const ORDER: usize = 4;
+
+/// Incident coefficients `q_n`, `n = 2..=ORDER` (W2b), of the real and of the imaginary phasor
+/// parts: `[n - 2] = [q of the real parts, q of the imaginary parts]`.
+type Incident = [[C64; 2]; ORDER - 1];
 
 impl MovePredictor {
     /// Workspace for up to `particles` particles without reallocation.
@@ -67,8 +79,8 @@ impl MovePredictor {
         MovePredictor {
             old_moments: Vec::with_capacity(particles),
             new_moments: Vec::with_capacity(particles),
-            old_quad: Vec::with_capacity(particles),
-            new_quad: Vec::with_capacity(particles),
+            old_incident: Vec::with_capacity(particles),
+            new_incident: Vec::with_capacity(particles),
         }
     }
 
@@ -87,8 +99,8 @@ impl MovePredictor {
         debug_assert!(old.len() == new.len() && new.len() == ratios.len());
         moments(old, ratios, applied, &mut self.old_moments);
         moments(new, ratios, applied, &mut self.new_moments);
-        quadrupoles(old, &self.old_moments, &mut self.old_quad);
-        quadrupoles(new, &self.new_moments, &mut self.new_quad);
+        incident_multipoles(old, &self.old_moments, &mut self.old_incident);
+        incident_multipoles(new, &self.new_moments, &mut self.new_incident);
         let h = grid.h;
         let conductor = |x: Vector2<f64>| {
             ratios.iter().enumerate().any(|(j, r)| {
@@ -121,9 +133,9 @@ impl MovePredictor {
                         1.0 - s * s * (3.0 - 2.0 * s)
                     };
                     let dipole = disturbance(x, c1, a, p1) - disturbance(x, c0, a, p0);
-                    let quadrupole = quad_response(x, c1, a, self.new_quad[k])
-                        - quad_response(x, c0, a, self.old_quad[k]);
-                    let change = dipole - cm * quadrupole;
+                    let higher = multipole_response(x, c1, a, &self.new_incident[k])
+                        - multipole_response(x, c0, a, &self.old_incident[k]);
+                    let change = dipole - cm * higher;
                     phi[grid.index(i, j)] += w * change;
                 }
             }
@@ -131,45 +143,56 @@ impl MovePredictor {
     }
 }
 
-/// Incident quadratic coefficients (W2b) of each particle from the others' dipoles: `D_k =
+/// Incident coefficients `q_n` (W2b) of each particle from the others' dipoles: `D_k =
 /// Re[P_k / w]` with `w = x - c_k` and `P_k = p_x + i p_y` as complex numbers of the plane, whose
-/// quadratic Taylor term about `c_j` is `Re[P_k z^2 / d_k^3]`; `[q of the real parts of the
-/// phasor moments, q of their imaginary parts]`, each a complex number of the plane (not a
-/// phasor).
-fn quadrupoles(circles: &[Circle], p: &[[C64; 2]], out: &mut Vec<[C64; 2]>) {
+/// Taylor terms about `c_j` are `Re[(-1)^n P_k z^n / d_k^(n+1)]`; each a complex number of the
+/// plane (not a phasor), for the real and the imaginary parts of the phasor moments.
+fn incident_multipoles(circles: &[Circle], p: &[[C64; 2]], out: &mut Vec<Incident>) {
+    let zero = C64::new(0.0, 0.0);
     out.clear();
     for (j, cj) in circles.iter().enumerate() {
-        let (mut cre, mut cim) = (C64::new(0.0, 0.0), C64::new(0.0, 0.0));
+        let mut q = [[zero; 2]; ORDER - 1];
         for (k, ck) in circles.iter().enumerate() {
             if k == j {
                 continue;
             }
+            // 1/(d + z) = sum_m (-1)^m z^m / d^(m+1)
             let d = C64::new(cj.center.x - ck.center.x, cj.center.y - ck.center.y);
-            let d3 = d * d * d;
+            let inv = C64::new(1.0, 0.0) / d;
             let pre = C64::new(p[k][0].re, p[k][1].re);
             let pim = C64::new(p[k][0].im, p[k][1].im);
-            cre += pre / d3;
-            cim += pim / d3;
+            let mut f = -(inv * inv); // (-1)^m / d^(m+1) for m = 1
+            for qn in q.iter_mut() {
+                f = -f * inv;
+                qn[0] += pre * f;
+                qn[1] += pim * f;
+            }
         }
-        out.push([cre, cim]);
+        out.push(q);
     }
 }
 
-/// The response (W2b) of a cylinder to the incident `Re[q z^2]`, without its factor `-K`:
-/// `a^4 Re[q / conj(z)^2]` outside, `Re[q z^2]` inside; the phasor from the two parts of `q`.
-fn quad_response(x: Vector2<f64>, c: Vector2<f64>, a: f64, q: [C64; 2]) -> C64 {
-    let z = C64::new(x.x - c.x, x.y - c.y);
-    let r2 = z.norm_sqr();
+/// The response (W2b) of a cylinder to the incident `sum_n Re[q_n z^n]`, without its factor
+/// `-K`: `a^2n Re[q_n / conj(z)^n]` outside, `Re[q_n z^n]` inside; the phasor from the two parts.
+fn multipole_response(x: Vector2<f64>, c: Vector2<f64>, a: f64, q: &Incident) -> C64 {
     // `z` and `q` are complex numbers of the plane; the result combines the phasor parts.
-    let g = |cc: C64| {
-        if r2 >= a * a {
-            let zb = z.conj();
-            (cc / (zb * zb)).re * a.powi(4)
-        } else {
-            (cc * z * z).re
-        }
+    let z = C64::new(x.x - c.x, x.y - c.y);
+    let one = C64::new(1.0, 0.0);
+    let a2 = a * a;
+    // Outside: a^2n / conj(z)^n = (a^2 / conj(z))^n; inside: z^n.
+    let base = if z.norm_sqr() >= a2 {
+        a2 * (one / z.conj())
+    } else {
+        z
     };
-    C64::new(g(q[0]), g(q[1]))
+    let mut power = base;
+    let (mut re, mut im) = (0.0, 0.0);
+    for qn in q {
+        power *= base;
+        re += (qn[0] * power).re;
+        im += (qn[1] * power).re;
+    }
+    C64::new(re, im)
 }
 
 /// (W1): `p.(x - c)/max(|x - c|^2, a^2)`.
@@ -258,7 +281,7 @@ mod tests {
         ];
         let p = [[C64::new(0.3, -0.1), C64::new(-0.7, 0.4)]; 2];
         let mut q = Vec::new();
-        quadrupoles(&circles, &p, &mut q);
+        incident_multipoles(&circles, &p, &mut q);
         // The quadratic part of D_2 about c_1 along a direction u: (1/2) u^T H u, and Re[q (s u)^2].
         let d2 = |x: Vector2<f64>| disturbance(x, circles[1].center, 1.0, p[1]);
         let c = circles[0].center;
@@ -266,14 +289,14 @@ mod tests {
         for u in [Vector2::new(1.0, 0.0), Vector2::new(0.6, 0.8)] {
             let second = (d2(c + eps * u) - 2.0 * d2(c) + d2(c - eps * u)) / (eps * eps);
             let z = C64::new(u.x, u.y);
-            let model = C64::new((q[0][0] * z * z).re, (q[0][1] * z * z).re);
+            let model = C64::new((q[0][0][0] * z * z).re, (q[0][0][1] * z * z).re);
             assert!((0.5 * second - model).norm() < 1e-5, "{second} vs {model}");
         }
         // Continuous at the surface.
         for t in [0.3f64, 2.0, 4.0] {
             let e = Vector2::new(t.cos(), t.sin());
-            let inside = quad_response(c + (1.0 - 1e-12) * e, c, 1.0, q[0]);
-            let outside = quad_response(c + (1.0 + 1e-12) * e, c, 1.0, q[0]);
+            let inside = multipole_response(c + (1.0 - 1e-12) * e, c, 1.0, &q[0]);
+            let outside = multipole_response(c + (1.0 + 1e-12) * e, c, 1.0, &q[0]);
             assert!((inside - outside).norm() < 1e-10);
         }
     }

@@ -8,9 +8,9 @@
 //! in series (eq. M1, `1/G_row = (1/2)/a_1 + 1/a_2 + (1/2)/a_3`); the rows add in parallel.
 //! This keeps jumps of the coefficient of many orders of magnitude where they are, which a
 //! rediscretisation from a smeared coefficient would not. Where the fine faces that M1 combines
-//! differ by more than a factor [`GALERKIN_CONTRAST`] (next to a conductive or insulating
+//! differ by more than a factor `GALERKIN_CONTRAST` (next to a conductive or insulating
 //! particle), the coarse face gets instead the Galerkin coefficient of `P^T A5 P` lumped to the
-//! 5-point form (eq. M1g, [`galerkin_crossing`]). Prolongation is the tensor product of
+//! 5-point form (eq. M1g, `galerkin_crossing`). Prolongation is the tensor product of
 //! operator-dependent 1D weights (eq. M2; 3/4, 1/4 in a uniform medium, mirrored at walls with
 //! the sign of the wall condition), restriction its transpose, smoothing red-black Gauss-Seidel,
 //! reversed after the coarse correction, and the coarsest level is solved exactly: the V-cycle is
@@ -419,7 +419,7 @@ impl Multigrid {
     /// `changed` differ from the operator of the last call (`None`: no face changed): only the
     /// coarse faces, diagonals and weights that depend on them are recomputed, level by level
     /// (a coarse face depends on the fine faces within one coarse cell of it by M1, within
-    /// [`COARSE_REACH`] coarse cells by M1g; a weight on the faces within two cells along its
+    /// `COARSE_REACH` coarse cells by M1g; a weight on the faces within two cells along its
     /// line), with the same arithmetic as a full rebuild, so the hierarchy is bit-identical to it.
     pub fn set_operator_region(&mut self, ax: &[C64], ay: &[C64], changed: Option<CellRegion>) {
         let Some(mut u) = changed else {

@@ -531,15 +531,32 @@ impl Discretisation {
         self.apply_corrections(x, y);
     }
 
-    /// Adds the non-symmetric corrections of `x` to `y`.
+    /// The value `sum_k weight_k x_k` of the correction `c` for the vector `x`.
+    #[inline]
+    pub fn correction_value(&self, c: &LinkCorrection, x: &[C64]) -> C64 {
+        let mut v = C64::new(0.0, 0.0);
+        for &(k, w) in &self.corr_entries[c.start as usize..(c.start + c.len) as usize] {
+            v += w * x[k as usize];
+        }
+        v
+    }
+
+    /// Adds the non-symmetric corrections of `x` to `y` (`y += C x`, the corrections' part of
+    /// `A x`).
     pub fn apply_corrections(&self, x: &[C64], y: &mut [C64]) {
         for c in &self.corrections {
-            let mut v = C64::new(0.0, 0.0);
-            for &(k, w) in &self.corr_entries[c.start as usize..(c.start + c.len) as usize] {
-                v += w * x[k as usize];
-            }
+            let v = self.correction_value(c, x);
             y[c.p as usize] -= v;
             y[c.q as usize] += v;
+        }
+    }
+
+    /// `y -= C x` (see [`apply_corrections`](Self::apply_corrections)).
+    pub fn subtract_corrections(&self, x: &[C64], y: &mut [C64]) {
+        for c in &self.corrections {
+            let v = self.correction_value(c, x);
+            y[c.p as usize] += v;
+            y[c.q as usize] -= v;
         }
     }
 }

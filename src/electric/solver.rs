@@ -442,15 +442,7 @@ impl ElectricSolver {
                     r[c] -= ad;
                 }
             }
-            for c in &self.disc.corrections {
-                let mut s = ZERO;
-                for &(k, w) in &self.disc.corr_entries[c.start as usize..(c.start + c.len) as usize]
-                {
-                    s += w * d[k as usize];
-                }
-                r[c.p as usize] += s;
-                r[c.q as usize] -= s;
-            }
+            self.disc.subtract_corrections(d, r);
             // Keep `d` zero outside the box being swept.
             for j in u.j0..=u.j1 {
                 d[j * nx + u.i0..=j * nx + u.i1].fill(ZERO);
@@ -854,10 +846,7 @@ fn sweep_full(
                 if !at_p && !at_q {
                     continue;
                 }
-                let mut v = ZERO;
-                for &(k, w) in &disc.corr_entries[c.start as usize..(c.start + c.len) as usize] {
-                    v += w * z[k as usize];
-                }
+                let v = disc.correction_value(c, z);
                 if at_p {
                     scratch[c.p as usize] += v;
                 }
@@ -937,14 +926,7 @@ impl Preconditioner<'_> {
         for &c in self.late_cells {
             r[c as usize] -= z[c as usize];
         }
-        for c in &self.disc.corrections {
-            let mut v = ZERO;
-            for &(k, w) in &self.disc.corr_entries[c.start as usize..(c.start + c.len) as usize] {
-                v += w * self.pre[k as usize];
-            }
-            r[c.p as usize] += v;
-            r[c.q as usize] -= v;
-        }
+        self.disc.subtract_corrections(self.pre, r);
         let sums = {
             let w = match dot {
                 Dot::Input => &*r,

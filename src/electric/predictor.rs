@@ -102,14 +102,17 @@ impl MovePredictor {
         incident_multipoles(old, &self.old_moments, &mut self.old_incident);
         incident_multipoles(new, &self.new_moments, &mut self.new_incident);
         let h = grid.h;
+        // Most configurations have no near-conductor: skip the per-cell distance tests then.
+        let any_conductor = ratios.iter().any(|r| r.norm() > CONDUCTOR_RATIO);
         let conductor = |x: Vector2<f64>| {
-            ratios.iter().enumerate().any(|(j, r)| {
-                r.norm() > CONDUCTOR_RATIO && {
-                    let reach = new[j].radius + 2.0 * h;
-                    (x - new[j].center).norm_squared() < reach * reach
-                        || (x - old[j].center).norm_squared() < reach * reach
-                }
-            })
+            any_conductor
+                && ratios.iter().enumerate().any(|(j, r)| {
+                    r.norm() > CONDUCTOR_RATIO && {
+                        let reach = new[j].radius + 2.0 * h;
+                        (x - new[j].center).norm_squared() < reach * reach
+                            || (x - old[j].center).norm_squared() < reach * reach
+                    }
+                })
         };
         let (inner2, outer2) = (TAPER_INNER * TAPER_INNER, TAPER_OUTER * TAPER_OUTER);
         for k in 0..new.len() {

@@ -162,3 +162,60 @@ fn spectral_agrees_with_dns_at_32_cells_per_radius_on_the_time_to_alignment() {
     assert!(difference.abs() < 3e-3, "{difference}");
     assert!(difference.abs() < 1e-4, "regression guard: {difference}");
 }
+
+/// The default resistance reuse of `"spectral"` (`acdep::fidelity::spectral::reuse_radius`:
+/// 0.01 a and 1 % of the gap at the default tolerance 1e-6 with the quadratic update) costs less
+/// accuracy than the time integration at the default step: on the default case, against the
+/// resistance computed at every evaluation, the largest deviation of the trajectory over the run
+/// (particle 0's position and the pair angle at 0.05, 0.1, 0.15, 0.25 and 0.5 s) is far below the
+/// largest deviation that halving the step limit causes, and the time to 85 degrees (reached
+/// before contact, where a step is longer than the reuse radius) does not move.
+///
+/// Measured (2026-12-18): largest deviation with the reuse 5.1e-6 a and 2.6e-4 degrees (at
+/// 0.25 s, while the pair in contact turns its last tenth of a degree), with half the step
+/// 5.0e-4 a and 1.1e-2 degrees (before contact): 100 and 43 times less. The deviation is not monotone in the
+/// radius (0.005 a gave 2.3e-5 a, 0.0022 a 6e-7 a: the step sequence changes with it), so the
+/// bound is a quarter of the step error, not the measured ratio.
+#[test]
+fn default_resistance_reuse_is_within_the_time_step_error() {
+    const TIMES: [f64; 5] = [0.05, 0.1, 0.15, 0.25, 0.5];
+    let a = CaseConfig::default_case().particles[0].radius;
+    let run = |reuse: Option<f64>, step_fraction: f64| {
+        let mut cfg = spectral_default();
+        cfg.solver.resistance_reuse_distance = reuse;
+        cfg.solver.resistance_reuse_gap_fraction = reuse;
+        cfg.solver.max_displacement_cells *= step_fraction;
+        let mut sim = Simulation::new(Case::new(cfg).unwrap()).unwrap();
+        TIMES.map(|t| {
+            sim.advance_to(t).unwrap();
+            let p = &sim.particles()[0];
+            (p.x / a, p.y / a, sim.pair_angle_degrees().unwrap())
+        })
+    };
+    let every = run(Some(0.0), 1.0);
+    let largest_deviation = |s: &[(f64, f64, f64); 5]| {
+        s.iter()
+            .zip(&every)
+            .fold((0.0f64, 0.0f64), |(p, g), (x, e)| {
+                (
+                    p.max((x.0 - e.0).hypot(x.1 - e.1)),
+                    g.max((x.2 - e.2).abs()),
+                )
+            })
+    };
+    let (reuse_pos, reuse_angle) = largest_deviation(&run(None, 1.0));
+    let (step_pos, step_angle) = largest_deviation(&run(Some(0.0), 0.5));
+    eprintln!(
+        "largest deviation: reuse {reuse_pos:.3e} a, {reuse_angle:.3e} deg; half step {step_pos:.3e} a, {step_angle:.3e} deg"
+    );
+    assert!(reuse_pos < 0.25 * step_pos && reuse_angle < 0.25 * step_angle);
+    let t85 = |reuse: Option<f64>| {
+        let mut cfg = spectral_default();
+        cfg.solver.resistance_reuse_distance = reuse;
+        cfg.solver.resistance_reuse_gap_fraction = reuse;
+        common::time_to_alignment_of(Simulation::new(Case::new(cfg).unwrap()).unwrap())
+    };
+    let (t_reused, t_every) = (t85(None), t85(Some(0.0)));
+    eprintln!("t85: reuse {t_reused:.9e} s, every evaluation {t_every:.9e} s");
+    assert!((t_reused / t_every - 1.0).abs() < 1e-9);
+}

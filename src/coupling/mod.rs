@@ -62,8 +62,9 @@
 //!   around the last computation, the smaller of `solver.resistance_reuse_distance` radii and
 //!   `solver.resistance_reuse_gap_fraction` of the particle's smallest gap at that time (the
 //!   resistance varies on the scale of the gap near contact); without these keys, the model's
-//!   default ([`crate::fidelity::dns::RESISTANCE_REUSE`] for `"dns"`, computed at every
-//!   evaluation otherwise). In between it is extrapolated along the trajectory from the last
+//!   default ([`crate::fidelity::dns::RESISTANCE_REUSE`] for `"dns"`,
+//!   [`crate::fidelity::spectral::reuse_radius`] for `"spectral"`, computed at every evaluation
+//!   for `"dipole"`). In between it is extrapolated along the trajectory from the last
 //!   computations (`solver.resistance_update`, eq. R1 of `docs/dynamics.md`: quadratic by
 //!   default, with an error of third order in the reuse distance where the frozen matrix of
 //!   before had one of first order), and computed after all where the estimate is not positive

@@ -12,9 +12,13 @@
 //! of the field read-outs, and the displacement unit of the time step is the fixed length
 //! [`STEP_LENGTH`]. The solves are direct functions of the configuration, so the model has no
 //! history to save.
+//!
+//! The stepper reuses the resistance within the radius of [`reuse_radius`] (an estimate, eq. R1
+//! of `docs/dynamics.md`, between computations), chosen so that the estimate's error is of the
+//! order of the tolerance itself.
 
 use super::{LoadStats, MaterialResponse, Model};
-use crate::config::Case;
+use crate::config::{Case, ResistanceUpdate};
 use crate::coupling::state::{Reader, Writer};
 use crate::electric::spectral::{SpectralDomain, SpectralElectric, SpectralOptions};
 use crate::electric::DepLoad;
@@ -32,6 +36,28 @@ use std::any::Any;
 /// degrees changes by 0.007 % from steps of 0.1 to the default 0.4 units, `docs/dynamics.md`).
 pub const STEP_LENGTH: f64 = 1.0 / 16.0;
 
+/// The default resistance reuse radius of `"spectral"` (`a`, and as a fraction of the smallest
+/// gap): `tolerance^(1/(p+1))` for an update of polynomial order `p` (`[solver]
+/// resistance_update`: frozen 0, linear 1, quadratic 2).
+///
+/// Why: the estimate of eq. R1 has an error of order `(Delta / l)^(p+1)` relative to `R`, with
+/// `Delta` the reuse distance and `l` the length on which `R` varies (about the gap near
+/// contact, hence the same fraction of the gap, and about `a` in the far field), so this radius
+/// puts that error at the level of the expansions' own truncation error. At the default
+/// tolerance 1e-6 and the quadratic update it is 0.01 a and 1 % of the gap. Measured on the
+/// default case (`docs/dynamics.md`, "Resistance update"): the trajectory moves by at most 5.1e-6 a
+/// and 2.6e-4 degrees against a computation at every evaluation, 100 and 43 times less than
+/// halving the default step does, and the time to 85 degrees not at all (to 1e-9); the run's
+/// stepping costs 2.3 times less.
+pub fn reuse_radius(tolerance: f64, update: ResistanceUpdate) -> f64 {
+    let order = match update {
+        ResistanceUpdate::Frozen => 0,
+        ResistanceUpdate::Linear => 1,
+        ResistanceUpdate::Quadratic => 2,
+    };
+    tolerance.powf(1.0 / f64::from(order + 1))
+}
+
 /// Solvers and workspaces of the `"spectral"` fidelity.
 pub struct SpectralModel {
     electric: SpectralElectric,
@@ -42,6 +68,8 @@ pub struct SpectralModel {
     loads: Vec<DepLoad>,
     /// True once the electric solver holds a solution (the field read-outs need one).
     solved: bool,
+    /// The default resistance reuse radius ([`reuse_radius`]).
+    reuse: f64,
 }
 
 impl std::fmt::Debug for SpectralModel {
@@ -92,6 +120,7 @@ impl SpectralModel {
             centers: vec![Vector2::zeros(); n],
             loads: vec![DepLoad::default(); n],
             solved: false,
+            reuse: reuse_radius(tolerance, cfg.solver.resistance_update),
         })
     }
 
@@ -157,7 +186,7 @@ impl Model for SpectralModel {
     }
 
     fn default_resistance_reuse(&self) -> (f64, f64) {
-        (0.0, 0.0)
+        (self.reuse, self.reuse)
     }
 
     fn field_magnitude_squared(&self, grid: &Grid, out: &mut [f64]) -> bool {
@@ -188,4 +217,28 @@ impl Model for SpectralModel {
     }
 
     fn apply_state(&mut self, _saved: Box<dyn Any + Send>) {}
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reuse_radius_puts_the_estimate_error_at_the_tolerance() {
+        // (Delta)^(p+1) = tolerance for every update order.
+        for tol in [1e-4, 1e-6, 1e-8] {
+            for (update, order) in [
+                (ResistanceUpdate::Frozen, 1),
+                (ResistanceUpdate::Linear, 2),
+                (ResistanceUpdate::Quadratic, 3),
+            ] {
+                let r = reuse_radius(tol, update);
+                assert!(
+                    (r.powi(order) / tol - 1.0).abs() < 1e-12,
+                    "{tol} {update:?}"
+                );
+            }
+        }
+        assert!((reuse_radius(1e-6, ResistanceUpdate::Quadratic) - 0.01).abs() < 1e-15);
+    }
 }

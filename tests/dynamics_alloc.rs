@@ -77,4 +77,27 @@ fn steps_do_not_allocate() {
         recomputed >= 1,
         "the steps should include a resistance recomputation"
     );
+
+    // "spectral" from the start, through the approach and into contact: expansion orders that
+    // grow as the gap closes, near clusters, and the resistance both computed and estimated
+    // (its default reuse acts in contact).
+    let mut cfg = CaseConfig::default_case();
+    cfg.model.fidelity = Fidelity::Spectral;
+    let mut sim = Simulation::new(Case::new(cfg).unwrap()).unwrap();
+    let (mut total, mut recomputed, mut steps) = (0, 0, 0);
+    while sim.time() < 0.3 {
+        let (n, r) = allocations_in_steps(&mut sim, 64);
+        total += n;
+        recomputed += r;
+        steps += 64;
+    }
+    assert_eq!(total, 0, "spectral: {total} allocations in {steps} steps");
+    assert!(
+        recomputed >= 1 && recomputed < steps,
+        "spectral: {recomputed} of {steps} steps computed the resistance: both paths are wanted"
+    );
+    assert!(
+        sim.active_contacts() > 0,
+        "spectral: the pair should be in contact"
+    );
 }

@@ -167,7 +167,12 @@ impl Model for SpectralModel {
 
     fn resistance(&mut self, circles: &[Circle], out: &mut DMatrix<f64>) -> Result<SolveStats> {
         self.set_centers(circles);
-        let stats = self.flow.resistance(&self.centers, out)?;
+        // One direct solve: reported as one iteration, so that a step report tells a computed
+        // resistance (1) from a reused one (0), as for the iterative `"dns"`.
+        let stats = SolveStats {
+            iterations: 1,
+            ..self.flow.resistance(&self.centers, out)?
+        };
         // Symmetric to the solver's accuracy (reciprocal theorem); exactly so for the Cholesky
         // factorisation of the stepper, which reads one triangle.
         let m = out.nrows();

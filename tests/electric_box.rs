@@ -11,32 +11,15 @@
 //! the scheme is second order (docs/electric.md) and a change of the worst case from 0.35% to
 //! 1.5% must fail. Where a value vanishes by symmetry it is asserted at rounding level.
 
+mod reference;
+
 use acdep::electric::{DepLoad, ElectricBoundary, ElectricSolver};
 use acdep::geometry::Circle;
 use acdep::grid::Grid;
 use nalgebra::{Complex, Vector2};
 
-/// (K, d/a, t in degrees, F1x, F1y) from box-dep-fem.md.
-const BOX_FEM: [(f64, f64, f64, f64, f64); 18] = [
-    (0.5, 2.5, 0.0, 0.000000, 0.136391),
-    (-0.4, 2.5, 0.0, 0.000000, 0.051655),
-    (0.5, 2.5, 45.0, 0.093626, -0.053198),
-    (-0.4, 2.5, 45.0, 0.035503, -0.055362),
-    (0.5, 2.5, 90.0, -0.078973, -0.000000),
-    (-0.4, 2.5, 90.0, -0.079617, 0.000000),
-    (0.5, 3.0, 0.0, 0.000000, 0.069427),
-    (-0.4, 3.0, 0.0, 0.000000, 0.032357),
-    (0.5, 3.0, 45.0, 0.048904, -0.035518),
-    (-0.4, 3.0, 45.0, 0.022893, -0.029527),
-    (0.5, 3.0, 90.0, -0.050412, -0.000000),
-    (-0.4, 3.0, 90.0, -0.041686, -0.000000),
-    (0.5, 4.0, 0.0, 0.000000, 0.026564),
-    (-0.4, 4.0, 0.0, 0.000000, 0.014379),
-    (0.5, 4.0, 45.0, 0.019265, -0.016579),
-    (-0.4, 4.0, 45.0, 0.010477, -0.011812),
-    (0.5, 4.0, 90.0, -0.022752, 0.000000),
-    (-0.4, 4.0, 90.0, -0.016252, -0.000000),
-];
+/// (K, d/a, t in degrees, F1x, F1y) from box-dep-fem.md ([`reference::BOX_FEM`]).
+use reference::BOX_FEM;
 
 /// Measured per case of `BOX_FEM` (same order): relative error of F1 at 16 and at 32 cells per
 /// radius, and |T1| (units eps_f E0^2 a^2; zero in the continuum for real K) at 16 and 32. The

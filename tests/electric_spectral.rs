@@ -6,6 +6,8 @@
 //! error relative to `|F| a` (a = 1). Every tolerance is a regression guard at about twice the
 //! measured error, which is quoted beside it.
 
+mod reference;
+
 use acdep::electric::multipole::MultipoleSolution;
 use acdep::electric::spectral::{SpectralDomain, SpectralElectric, SpectralOptions};
 use acdep::electric::{DepLoad, ElectricBoundary, ElectricSolver};
@@ -15,29 +17,8 @@ use nalgebra::{Complex, Vector2};
 
 type C = Complex<f64>;
 
-/// (K, d/a, t in degrees, F1x, F1y), copied from `shared/reference/box-dep-fem.md` (curved P2
-/// FEM, estimated error < 1e-5 relative): box [-10a, 10a]^2, electrodes y = +-10a, insulating
-/// x = +-10a, c1 = -(d/2)(sin t, cos t), c2 = -c1, force on particle 1 in eps_f E0^2 a.
-const BOX_FEM: [(f64, f64, f64, f64, f64); 18] = [
-    (0.5, 2.5, 0.0, 0.000000, 0.136391),
-    (-0.4, 2.5, 0.0, 0.000000, 0.051655),
-    (0.5, 2.5, 45.0, 0.093626, -0.053198),
-    (-0.4, 2.5, 45.0, 0.035503, -0.055362),
-    (0.5, 2.5, 90.0, -0.078973, -0.000000),
-    (-0.4, 2.5, 90.0, -0.079617, 0.000000),
-    (0.5, 3.0, 0.0, 0.000000, 0.069427),
-    (-0.4, 3.0, 0.0, 0.000000, 0.032357),
-    (0.5, 3.0, 45.0, 0.048904, -0.035518),
-    (-0.4, 3.0, 45.0, 0.022893, -0.029527),
-    (0.5, 3.0, 90.0, -0.050412, -0.000000),
-    (-0.4, 3.0, 90.0, -0.041686, -0.000000),
-    (0.5, 4.0, 0.0, 0.000000, 0.026564),
-    (-0.4, 4.0, 0.0, 0.000000, 0.014379),
-    (0.5, 4.0, 45.0, 0.019265, -0.016579),
-    (-0.4, 4.0, 45.0, 0.010477, -0.011812),
-    (0.5, 4.0, 90.0, -0.022752, 0.000000),
-    (-0.4, 4.0, 90.0, -0.016252, -0.000000),
-];
+/// (K, d/a, t in degrees, F1x, F1y) from box-dep-fem.md ([`reference::BOX_FEM`]).
+use reference::BOX_FEM;
 
 /// (K1, K2, d/a, theta in degrees, F_r, F_theta on particle 2), copied from
 /// `shared/reference/two-cylinder-dep.md` (exact multipole, unbounded, 6 significant digits):

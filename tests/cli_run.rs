@@ -262,3 +262,48 @@ fn the_figure_is_a_compressed_png_or_an_svg() {
         assert_eq!(svg.contains("No field map"), fidelity == "dipole");
     }
 }
+
+#[test]
+fn rows_end_with_the_smallest_gap_and_the_active_contacts() {
+    // The default pair on "spectral" closes to contact within the 0.5 s run.
+    let path = case(
+        "contacts",
+        &[("fidelity = \"dns\"", "fidelity = \"spectral\"")],
+    );
+    let csv = scratch("contacts.csv");
+    let out = acdep()
+        .arg("run")
+        .arg(&path)
+        .arg("-o")
+        .arg(&csv)
+        .args(["--progress", "none"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let (header, rows) = rows(&csv);
+    let n = header.len();
+    assert_eq!(header[n - 2..], ["min_gap_m", "active_contacts"]);
+    assert_eq!(header[n - 3], "pair_angle_deg");
+    let radius = 5e-6;
+    let (first, last) = (&rows[0], rows.last().unwrap());
+    // At the start: centres 3a apart, a gap of 1a, no contact (range 0.25a).
+    assert!(
+        (first[n - 2] / radius - 1.0).abs() < 1e-9,
+        "{}",
+        first[n - 2]
+    );
+    assert_eq!(first[n - 1], 0.0);
+    // At the end: one pair in contact, its gap inside the contact range.
+    assert_eq!(last[n - 1], 1.0);
+    assert!(
+        last[n - 2] > 0.0 && last[n - 2] < 0.25 * radius,
+        "{}",
+        last[n - 2]
+    );
+    // The count is an integer in every row.
+    assert!(rows.iter().all(|r| r[n - 1].fract() == 0.0));
+}

@@ -371,7 +371,7 @@ fn run_csv_headers_carry_units_and_the_summary_the_model() {
     assert_eq!(
         rows.lines().next().unwrap(),
         "time_s,p0.x_m,p0.y_m,p0.angle_deg,p0.u_m_per_s,p0.v_m_per_s,p0.omega_deg_per_s,\
-         p0.fx_n_per_m,p0.fy_n_per_m,p0.torque_n"
+         p0.fx_n_per_m,p0.fy_n_per_m,p0.torque_n,min_gap_m,active_contacts"
     );
     // 0.01 s at 5 ms: three rows.
     assert_eq!(rows.lines().count(), 4);

@@ -59,7 +59,9 @@ pub enum ProgressMode {
 #[command(after_help = "\
 CSV columns: time_s, then per particle i: pi.x_m, pi.y_m, pi.angle_deg, pi.u_m_per_s,
 pi.v_m_per_s, pi.omega_deg_per_s, pi.fx_n_per_m, pi.fy_n_per_m, pi.torque_n, and for two
-particles pair_angle_deg (the line of centres against the field, 0 to 90). A row is written and
+particles pair_angle_deg (the line of centres against the field, 0 to 90); last min_gap_m (the
+smallest surface gap, particle-particle or particle-wall) and active_contacts (pairs within the
+contact range, whose repulsion acts). A row is written and
 flushed every `[run] output_interval`; on Ctrl-C (or SIGTERM) the run finishes the current row and
 exits with status 130 (a second Ctrl-C stops at once; the rows written so far stay).")]
 pub struct RunArgs {

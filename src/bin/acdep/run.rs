@@ -41,6 +41,7 @@ fn header(n: usize) -> String {
     if n == 2 {
         h.push_str(",pair_angle_deg");
     }
+    h.push_str(",min_gap_m,active_contacts");
     h.push('\n');
     h
 }
@@ -68,6 +69,7 @@ fn row(sim: &Simulation, line: &mut String) {
     if let Some(a) = sim.pair_angle_degrees() {
         line.push_str(&format!(",{a:e}"));
     }
+    line.push_str(&format!(",{:e},{}", sim.min_gap(), sim.active_contacts()));
     line.push('\n');
 }
 

@@ -138,11 +138,9 @@ fn runs_are_deterministic_and_grid_keys_do_not_change_them() {
 /// 57.3407 ms, dns 57.3382 ms, +0.0044 % (and dns -0.014 % from the FEM/RK4 reference 57.346 ms).
 /// The acceptance bound is the issue's 0.3 %; the regression guard is 0.01 %, about twice the
 /// measured difference. Those runs used the step limit of 0.1 cells of before issue 16; at the
-/// default 0.4 spectral gives 57.3361 ms and dns at 32 cells per radius with the resistance at
-/// every evaluation 57.339 ms (docs/dynamics.md, "Convergence"), -0.005 %: within the guard, but
-/// this test has not been run again at the new default (45 min).
+/// default 0.4 (run again on 2026-12-18, 282 s): spectral 57.3361 ms, dns 57.3386 ms, -0.0044 %.
 #[test]
-#[ignore = "slow: dns at 32 cells per radius with 3N Stokes solves per step, about 15 min on 2 cores"]
+#[ignore = "slow: dns at 32 cells per radius with 3N Stokes solves per step, about 5 min on 2 cores"]
 fn spectral_agrees_with_dns_at_32_cells_per_radius_on_the_time_to_alignment() {
     let spectral = common::time_to_alignment_of(
         Simulation::new(Case::new(spectral_default()).unwrap()).unwrap(),

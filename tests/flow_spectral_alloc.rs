@@ -1,6 +1,8 @@
 //! The spectral Stokes solver's workspaces are allocated once in `new`: after that, resistance
-//! matrices for moved configurations allocate nothing (counted with a wrapping global allocator;
-//! this test binary holds only this test, so no other thread allocates meanwhile).
+//! matrices for moved configurations allocate nothing, the first use of each box-correction
+//! level included (its least-squares operator is factorised then, in storage of `new`) (counted
+//! with a wrapping global allocator; this test binary holds only this test, so no other thread
+//! allocates meanwhile).
 
 use acdep::flow::spectral::{Container, SpectralStokes, SpectralStokesOptions};
 use nalgebra::{DMatrix, Vector2};
@@ -10,7 +12,10 @@ use counting_alloc::allocations;
 #[test]
 fn resistance_allocates_nothing_after_new() {
     // Box: discs in the bulk, near a wall, near a corner and in near contact (every basis level,
-    // clusters with high orders), moving between solves so that orders and clusters change.
+    // clusters with high orders), moving between solves so that orders and clusters change. No
+    // level's operator is built before the counted window: the first solve factorises the bulk,
+    // wall and corner operators, the last one moves disc 3 to the opposite corner (a mirrored
+    // corner level, first used there, sharing corner 0's operator).
     let container = Container::Box {
         half_width: 10.0,
         half_height: 8.0,
@@ -27,10 +32,15 @@ fn resistance_allocates_nothing_after_new() {
         ]
     };
     let mut r = DMatrix::zeros(12, 12);
+    assert_eq!(solver.box_operators_built(), [false; 3]);
     let before = allocations();
-    for step in 0..6 {
+    for step in 0..7 {
         let s = 0.05 * step as f64;
-        solver.resistance(&at(s), &mut r).unwrap();
+        let mut centers = at(s);
+        if step == 6 {
+            centers[3] = Vector2::new(7.5, 5.6);
+        }
+        solver.resistance(&centers, &mut r).unwrap();
         let mut v = [0.0; 12];
         v[step] = 1.0;
         // flow_at is not per time step but allocates nothing either.
@@ -38,6 +48,8 @@ fn resistance_allocates_nothing_after_new() {
     }
     let after = allocations();
     assert_eq!(after - before, 0, "allocations during resistance / flow_at");
+    // Bulk, wall and corner operators were all factorised inside the window.
+    assert_eq!(solver.box_operators_built(), [true; 3]);
     // The circular container as well.
     let mut circle = SpectralStokes::new(
         Container::Circle {

@@ -7,24 +7,31 @@
 //! clustered towards the corner (lightning: Gopal & Trefethen 2019; Brubeck & Trefethen 2022).
 //! The gauge (`f` constant with `g` its conjugate, `f = r zeta` real `r`) is removed by dropping
 //! `q_0` from `f` and the real part of `f`'s `q_1` coefficient. The least-squares fit of wall
-//! data at the sample points is precomputed as a pseudo-inverse.
+//! data at the sample points is an explicit regularised operator ([`BoxOperator`], built by
+//! [`super::lsq::tikhonov_operator`] when a disc first needs the basis).
 
 // Index loops over coefficient arrays mirror the equations (c_m, d_m, alpha_n, ...).
 #![allow(clippy::needless_range_loop)]
 
 use super::goursat::{Frame, C64, I};
+use super::lsq::{tikhonov_operator, LsqFailure, LsqWorkspace};
+#[cfg(test)]
 use nalgebra::DMatrix;
 
-/// Relative singular-value cutoff of the least-squares pseudo-inverse: a Tikhonov-like
-/// regularisation. The lightning poles make the basis nearly dependent, and the coefficients of
-/// directions below the cutoff would only amplify rounding in the data (measured: 1e-12 and
-/// 1e-14 give larger wall residuals and R errors than 1e-10 for discs near a corner).
-pub(crate) const PINV_CUTOFF: f64 = 1e-10;
+/// Tikhonov parameter `lambda` of the least-squares operator relative to the largest singular
+/// value of the (weighted, column-scaled) matrix. The lightning poles make the basis nearly
+/// dependent, and the coefficients of directions far below `lambda` would only amplify rounding
+/// in the data. Scanned with `tests/flow_spectral.rs` (docs/spectral-flow.md History): 1e-10
+/// (the truncated SVD's cutoff) leaves the soft filter's gain `sigma / lambda^2` on the
+/// rounding-level directions below it, and the symmetry defects rise 3-8x (disc on a symmetry
+/// line 1.9e-8); 3e-9 and 1e-8 bias the centred disc's drag (+1.4e-7, +2.1e-7 against 1e-10,
+/// beyond the FEM's error bar at 1e-8); 1e-9 keeps every guard and the defects of the SVD.
+pub(crate) const REGULARISATION: f64 = 1e-9;
 
 /// The four walls in the order bottom, right, top, left.
 pub(crate) const WALLS: usize = 4;
 
-/// The compact basis of the box correction and its least-squares operator.
+/// The compact basis of the box correction (its least-squares operator is a [`BoxOperator`]).
 #[derive(Debug, Clone)]
 pub(crate) struct BoxBasis {
     /// Half-width and half-height of the box.
@@ -44,9 +51,6 @@ pub(crate) struct BoxBasis {
     pub point_wall: Vec<u8>,
     /// Number of real basis columns.
     pub n_real: usize,
-    /// Pseudo-inverse of the least-squares matrix: `n_real x 2 n_points`, rows `2q`, `2q+1`
-    /// are the `u`, `v` data at point `q`.
-    pub pinv: DMatrix<f64>,
     /// Scratch: values and derivatives of `q_n` at one point.
     q: Vec<C64>,
     dq: Vec<C64>,
@@ -221,7 +225,7 @@ impl BoxBasis {
             qs.push(v);
         }
         let n_real = 4 * d + 1 + 4 * poles.len();
-        let mut basis = BoxBasis {
+        BoxBasis {
             half_width,
             half_height,
             scale,
@@ -231,72 +235,67 @@ impl BoxBasis {
             points,
             point_wall,
             n_real,
-            pinv: DMatrix::zeros(0, 0),
             q: vec![C64::new(0.0, 0.0); d + 1],
             dq: vec![C64::new(0.0, 0.0); d + 1],
             mirror: (false, false),
-        };
-        // Least-squares matrix, columns scaled to unit norm, and its pseudo-inverse (SVD).
-        let mut a = DMatrix::<f64>::zeros(2 * nq, n_real);
-        let mut w = vec![C64::new(0.0, 0.0); n_real];
-        for q in 0..nq {
-            basis.velocities(basis.points[q], &mut w);
-            for (c, v) in w.iter().enumerate() {
-                a[(2 * q, c)] = v.re;
-                a[(2 * q + 1, c)] = v.im;
-            }
         }
+    }
+
+    /// The least-squares problem of this basis (the matrix: cheap, `O(n_points D^2)`) with the
+    /// storage of its operator, which [`BoxOperator::build`] fills on first use.
+    pub fn operator(&mut self) -> BoxOperator {
+        let nq = self.points.len();
+        let (rows, cols) = (2 * nq, self.n_real);
+        let mut a = vec![0.0; rows * cols];
+        let mut w = vec![C64::new(0.0, 0.0); cols];
         // Row weights: sqrt of the local spacing along the wall (a quadrature of the L2 norm).
         let mut rw = vec![1.0; nq];
-        {
-            for q in 0..nq {
-                let w = basis.point_wall[q];
-                let prev = if q > 0 && basis.point_wall[q - 1] == w {
-                    Some(basis.points[q - 1])
-                } else {
-                    None
-                };
-                let next = if q + 1 < nq && basis.point_wall[q + 1] == w {
-                    Some(basis.points[q + 1])
-                } else {
-                    None
-                };
-                let h = match (prev, next) {
-                    (Some(a), Some(b)) => 0.5 * (b - a).norm(),
-                    (Some(a), None) => (basis.points[q] - a).norm(),
-                    (None, Some(b)) => (b - basis.points[q]).norm(),
-                    (None, None) => 1.0,
-                };
-                rw[q] = h.sqrt();
-                for c in 0..n_real {
-                    a[(2 * q, c)] *= rw[q];
-                    a[(2 * q + 1, c)] *= rw[q];
-                }
+        for q in 0..nq {
+            let wall = self.point_wall[q];
+            let prev = if q > 0 && self.point_wall[q - 1] == wall {
+                Some(self.points[q - 1])
+            } else {
+                None
+            };
+            let next = if q + 1 < nq && self.point_wall[q + 1] == wall {
+                Some(self.points[q + 1])
+            } else {
+                None
+            };
+            let h = match (prev, next) {
+                (Some(a), Some(b)) => 0.5 * (b - a).norm(),
+                (Some(a), None) => (self.points[q] - a).norm(),
+                (None, Some(b)) => (b - self.points[q]).norm(),
+                (None, None) => 1.0,
+            };
+            rw[q] = h.sqrt();
+            self.velocities(self.points[q], &mut w);
+            for (c, v) in w.iter().enumerate() {
+                a[c * rows + 2 * q] = v.re * rw[q];
+                a[c * rows + 2 * q + 1] = v.im * rw[q];
             }
         }
-        let norms: Vec<f64> = (0..n_real).map(|c| a.column(c).norm()).collect();
-        for (c, &nrm) in norms.iter().enumerate() {
-            a.column_mut(c).scale_mut(1.0 / nrm);
+        // Columns scaled to unit norm.
+        let mut norms = vec![0.0; cols];
+        for (c, nrm) in norms.iter_mut().enumerate() {
+            let col = &mut a[c * rows..(c + 1) * rows];
+            *nrm = col.iter().map(|v| v * v).sum::<f64>().sqrt();
+            col.iter_mut().for_each(|v| *v /= *nrm);
         }
-        let svd = a.svd(true, true);
-        let smax = svd.singular_values.max();
-        let mut pinv = svd
-            .pseudo_inverse(PINV_CUTOFF * smax)
-            .expect("SVD with U and V");
-        for (c, &nrm) in norms.iter().enumerate() {
-            pinv.row_mut(c).scale_mut(1.0 / nrm);
+        BoxOperator {
+            rows,
+            cols,
+            matrix: a,
+            col_norms: norms,
+            point_weights: rw,
+            pinv: vec![0.0; rows * cols],
+            built: false,
         }
-        for q in 0..nq {
-            pinv.column_mut(2 * q).scale_mut(rw[q]);
-            pinv.column_mut(2 * q + 1).scale_mut(rw[q]);
-        }
-        basis.pinv = pinv;
-        basis
     }
 
     /// The mirror image of this basis in x (`mx`) and/or y (`my`): the same coefficients
     /// describe the reflected fields, the sample points are reflected (same order), so the
-    /// pseudo-inverse is reused with the sign of the reflected data component flipped.
+    /// least-squares operator is shared with the sign of the reflected data component flipped.
     pub fn mirrored(&self, mx: bool, my: bool) -> BoxBasis {
         let mut b = self.clone();
         b.mirror = (mx, my);
@@ -312,7 +311,7 @@ impl BoxBasis {
         b
     }
 
-    /// Signs by which the `u`, `v` data of the actual problem enter the pseudo-inverse.
+    /// Signs by which the `u`, `v` data of the actual problem enter the least-squares operator.
     pub fn data_sign(&self) -> (f64, f64) {
         (
             if self.mirror.0 { -1.0 } else { 1.0 },
@@ -565,6 +564,51 @@ impl BoxBasis {
     }
 }
 
+/// The least-squares operator of a box basis: the weighted, column-scaled matrix `A` (kept from
+/// [`BoxBasis::operator`]) and, once [`BoxOperator::build`] has run, the explicit operator
+/// `pinv = C^-1 (A^T A + lambda^2 I)^-1 A^T W` (`C` the column norms, `W` the row weights),
+/// `n_real x 2 n_points`: rows `2q`, `2q+1` of the data are the `u`, `v` data at point `q`.
+#[derive(Debug, Clone)]
+pub(crate) struct BoxOperator {
+    rows: usize,
+    cols: usize,
+    matrix: Vec<f64>,
+    col_norms: Vec<f64>,
+    point_weights: Vec<f64>,
+    /// The operator (column-major, leading dimension `n_real`); zeros until built.
+    pub pinv: Vec<f64>,
+    built: bool,
+}
+
+impl BoxOperator {
+    /// Rows (`2 n_points`) and columns (`n_real`) of the least-squares matrix.
+    pub fn shape(&self) -> (usize, usize) {
+        (self.rows, self.cols)
+    }
+
+    /// True once [`BoxOperator::build`] has filled the operator.
+    pub fn is_built(&self) -> bool {
+        self.built
+    }
+
+    /// Factorises the problem into the explicit operator (eq. F11), in the storage allocated by
+    /// [`BoxBasis::operator`] and the workspace `ws`: allocates nothing. The result depends only
+    /// on the matrix, never on when this runs.
+    pub fn build(&mut self, ws: &mut LsqWorkspace) -> Result<(), LsqFailure> {
+        let (m, n) = (self.rows, self.cols);
+        tikhonov_operator(&self.matrix, m, n, REGULARISATION, ws, &mut self.pinv)?;
+        for q in 0..m {
+            let wq = self.point_weights[q / 2];
+            let col = &mut self.pinv[q * n..(q + 1) * n];
+            for (v, nrm) in col.iter_mut().zip(&self.col_norms) {
+                *v = *v / nrm * wq;
+            }
+        }
+        self.built = true;
+        Ok(())
+    }
+}
+
 /// The reflection of a point in x (`m.0`) and/or y (`m.1`).
 fn mirror_point(z: C64, m: (bool, bool)) -> C64 {
     let mut z = z;
@@ -724,7 +768,10 @@ pub(crate) mod tests {
             data[2 * q] = w.re;
             data[2 * q + 1] = w.im;
         }
-        let beta = &b.pinv * data;
+        let mut op = b.operator();
+        let (m, n) = op.shape();
+        op.build(&mut LsqWorkspace::new(m, n)).unwrap();
+        let beta = DMatrix::from_column_slice(n, m, &op.pinv) * data;
         let mut worst: f64 = 0.0;
         for z in [
             C64::new(0.0, 0.0),
@@ -736,7 +783,8 @@ pub(crate) mod tests {
             let (w, _) = b.field(beta.as_slice(), z);
             worst = worst.max((w - w_ref).norm());
         }
-        // Measured 1.3e-8 with the regularised (cutoff 1e-10) pseudo-inverse and weighted rows.
+        // Measured 1.3e-8 with the truncated-SVD pseudo-inverse (cutoff 1e-10) and weighted rows,
+        // 1.7e-8 with the Tikhonov operator (lambda = 1e-10 sigma_max) that replaced it.
         assert!(worst < 3e-8, "worst {worst}");
     }
 }

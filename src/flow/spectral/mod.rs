@@ -18,8 +18,11 @@
 //!   images, smooth except near the corners.
 //! * **Box correction** (F10-F12): a regular Stokes flow in a compact Goursat basis fixed per case
 //!   (Arnoldi polynomials and lightning poles at the corners), fitted to that remaining wall data
-//!   by a least-squares pseudo-inverse precomputed in [`SpectralStokes::new`]; three basis levels
-//!   (bulk, near a wall, near a corner) chosen per disc, the corner ones by reflection symmetry.
+//!   by an explicit regularised least-squares operator (Tikhonov, by a blocked Householder QR);
+//!   three basis levels (bulk, near a wall, near a corner) chosen per disc, the corner ones by
+//!   reflection symmetry. [`SpectralStokes::new`] sets up every level's matrix and storage; a
+//!   level's operator is factorised when a disc first needs it (the bulk level is all a pair
+//!   away from the walls ever uses), inside `resistance`, without allocating.
 //!   A circular container instead has exact interior conditions (F8).
 //! * **Truncation** (F13-F15): each disc's order from the bipolar convergence factor of its
 //!   nearest neighbour or wall and the tolerance (R converges like `rho^(2p)`); far
@@ -35,16 +38,18 @@
 mod boxbasis;
 mod dense;
 mod goursat;
+mod lsq;
 mod system;
 
 use crate::error::{Error, Result};
 use crate::stats::SolveStats;
-use boxbasis::{BoxBasis, BoxBasisSize, WALLS};
+use boxbasis::{BoxBasis, BoxBasisSize, BoxOperator, WALLS};
 use dense::{gemm_add, lu_factor, lu_solve, pack_len};
 use goursat::{
     interior_circle, l2l, m2m, regular_field, singular_field, wall_image, wall_image_mode, Frame,
     Wall, C64,
 };
+use lsq::LsqWorkspace;
 use nalgebra::{DMatrix, Vector2};
 use std::f64::consts::PI;
 use system::*;
@@ -131,8 +136,18 @@ const CORNER_BISECTOR: usize = 12;
 struct BoxOps {
     /// 0 bulk, 1 wall, 2 + c corner c (bottom-left, bottom-right, top-right, top-left).
     levels: Vec<BoxBasis>,
+    /// The least-squares operators of the distinct bases, 0 bulk, 1 wall, 2 corner (shared by
+    /// the four corner levels, mirror images of one basis): see [`operator_of`].
+    operators: [BoxOperator; 3],
+    /// Workspace of the operators' factorisation (sized for the largest).
+    lsq: LsqWorkspace,
     walls: [Wall; WALLS],
     corners: [C64; 4],
+}
+
+/// The operator of basis level `level` (the corner levels share one).
+fn operator_of(level: usize) -> usize {
+    level.min(2)
 }
 
 enum ContainerOp {
@@ -292,8 +307,9 @@ fn order_for(rho: f64, tol: f64) -> usize {
 }
 
 impl SpectralStokes {
-    /// Per-case precomputation (the container's operator: the box bases and their
-    /// least-squares pseudo-inverses) and every workspace for `radii.len()` discs. Errors on a
+    /// Per-case precomputation (the container's operator: the box bases, their least-squares
+    /// matrices and the storage of their operators, which are factorised on first use) and every
+    /// workspace for `radii.len()` discs. Errors on a
     /// tolerance outside (0, 1), `max_order` below 4, no discs, a radius that is not finite and
     /// positive, or a container that is not finite with positive size.
     pub fn new(
@@ -953,6 +969,36 @@ impl SpectralStokes {
         self.solve_phases(centers, out, |_| {})
     }
 
+    /// Benchmarks and tests only: which of the box correction's least-squares operators (bulk,
+    /// wall, corner level) have been factorised so far (each on its first use; all `false` for a
+    /// circular container).
+    #[doc(hidden)]
+    pub fn box_operators_built(&self) -> [bool; 3] {
+        match &self.op {
+            ContainerOp::Box(b) => [0, 1, 2].map(|l| b.operators[l].is_built()),
+            ContainerOp::Circle(_) => [false; 3],
+        }
+    }
+
+    /// Benchmarks and tests only: factorises every box level's least-squares operator now
+    /// instead of on first use (the results are the same bits either way).
+    #[doc(hidden)]
+    pub fn build_box_operators(&mut self) -> Result<()> {
+        if let ContainerOp::Box(b) = &mut self.op {
+            for (l, op) in b.operators.iter_mut().enumerate() {
+                if !op.is_built() {
+                    op.build(&mut b.lsq).map_err(|e| {
+                        Error::Solver(format!(
+                            "box correction: the least-squares operator of basis level {l} \
+                             could not be built ({e:?})"
+                        ))
+                    })?;
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// Benchmarks only: [`SpectralStokes::resistance`] with the time of each phase by `clock`
     /// (seconds; any monotonic clock): plan and image maps, the near clusters (blocks and their
     /// condensation), the far pairs, the container (box correction or circle), the dense solve.
@@ -1073,7 +1119,7 @@ impl SpectralStokes {
         }
         tick(2);
         match self.op {
-            ContainerOp::Box(_) => self.add_box(),
+            ContainerOp::Box(_) => self.add_box()?,
             ContainerOp::Circle(_) => self.add_circle(),
         }
         tick(3);
@@ -1178,9 +1224,9 @@ impl SpectralStokes {
 
     /// The box correction: for each basis level, the wall data of the images of the discs
     /// using it (their modes up to `qbox`), `-pinv E`, and the local expansion at every disc.
-    fn add_box(&mut self) {
+    fn add_box(&mut self) -> Result<()> {
         let ContainerOp::Box(bops) = &mut self.op else {
-            return;
+            return Ok(());
         };
         let nd = self.centers.len();
         let pmax = self.options.max_order;
@@ -1265,14 +1311,24 @@ impl SpectralStokes {
                     }
                 }
             }
-            // -pinv E: the box coefficients are beta = (-pinv E) x.
+            // -pinv E: the box coefficients are beta = (-pinv E) x. The level's operator is
+            // factorised here on its first use (in storage of `new`; the same bits whenever).
+            let op = &mut bops.operators[operator_of(lv)];
+            if !op.is_built() {
+                op.build(&mut bops.lsq).map_err(|e| {
+                    Error::Solver(format!(
+                        "box correction: the least-squares operator of basis level {lv} \
+                         could not be built ({e:?})"
+                    ))
+                })?;
+            }
             let g = &mut self.g_buf[lv];
             g[..nb * cols].iter_mut().for_each(|v| *v = 0.0);
             dense::gemm_sub(
                 nb,
                 2 * nq,
                 cols,
-                basis.pinv.as_slice(),
+                &op.pinv,
                 nb,
                 &e[..],
                 2 * nq,
@@ -1342,6 +1398,7 @@ impl SpectralStokes {
                 }
             }
         }
+        Ok(())
     }
 
     /// The circular container: singular expansions of all discs re-expanded about its centre,
@@ -1715,11 +1772,20 @@ impl BoxOps {
         let c2 = c0.mirrored(true, true);
         let c3 = c0.mirrored(false, true);
         levels.extend([c0, c1, c2, c3]);
+        // The least-squares matrices and the operators' storage now; the factorisations on
+        // first use (`add_box`).
+        let operators = [0, 1, 2].map(|l| levels[l].operator());
+        let (m_max, n_max) = operators.iter().fold((0, 0), |(m, n), op| {
+            let (r, c) = op.shape();
+            (m.max(r), n.max(c))
+        });
         let b = &levels[0];
         let walls = b.walls();
         let (w, h) = (half_width, half_height);
         BoxOps {
             levels,
+            operators,
+            lsq: LsqWorkspace::new(m_max, n_max),
             walls,
             corners: [
                 C64::new(-w, -h),
@@ -1756,5 +1822,60 @@ fn image_mode_velocities(zeta: C64, np: usize, nq: usize, out: &mut [(f64, f64)]
         put(2 * np + 2 * n, y);
         put(2 * np + 2 * n + 1, -i * y);
         pw *= inv;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The box levels' operators are factorised on first use, and the matrices do not depend on
+    /// when: a solver that met the bulk, wall and corner levels one after the other (the corner
+    /// through a mirrored level first) gives the bits of one whose operators were all built
+    /// before its first solve.
+    #[test]
+    fn lazily_built_levels_give_the_bits_of_eagerly_built_ones() {
+        let container = Container::Box {
+            half_width: 9.0,
+            half_height: 7.0,
+        };
+        let radii = [1.0, 0.9];
+        let bulk = [Vector2::new(-1.2, 0.3), Vector2::new(1.3, 0.1)];
+        let wall = [Vector2::new(-1.2, 0.3), Vector2::new(2.0, -5.4)];
+        // Disc 1 within 4a of the top-right corner: corner level 2, the mirror of corner 0.
+        let corner = [Vector2::new(-1.2, 0.3), Vector2::new(6.8, 4.9)];
+        let mut lazy =
+            SpectralStokes::new(container, &radii, SpectralStokesOptions::default()).unwrap();
+        assert_eq!(lazy.box_operators_built(), [false; 3]);
+        let mut r_lazy = [
+            DMatrix::zeros(6, 6),
+            DMatrix::zeros(6, 6),
+            DMatrix::zeros(6, 6),
+        ];
+        for (layout, (centers, built)) in [
+            (&bulk, [true, false, false]),
+            (&wall, [true, true, false]),
+            (&corner, [true, true, true]),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            lazy.resistance(centers, &mut r_lazy[layout]).unwrap();
+            assert_eq!(lazy.box_operators_built(), built, "layout {layout}");
+        }
+        let mut eager =
+            SpectralStokes::new(container, &radii, SpectralStokesOptions::default()).unwrap();
+        eager.build_box_operators().unwrap();
+        assert_eq!(eager.box_operators_built(), [true; 3]);
+        // In the other order, to show that the order does not matter either.
+        for (layout, centers) in [(2, &corner), (1, &wall), (0, &bulk)] {
+            let mut r = DMatrix::zeros(6, 6);
+            eager.resistance(centers, &mut r).unwrap();
+            let same = r
+                .iter()
+                .zip(r_lazy[layout].iter())
+                .all(|(a, b)| a.to_bits() == b.to_bits());
+            assert!(same, "layout {layout}: {r} against {}", r_lazy[layout]);
+        }
     }
 }

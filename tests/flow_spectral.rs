@@ -84,12 +84,14 @@ fn single_disc_in_the_20a_box_matches_the_fem_reference() {
         "F/(mu U) = {:.9} (FEM {fem}), |difference| {err:.2e}",
         r[(0, 0)]
     );
-    // Measured 3.0e-7: inside the FEM's own error bar (4e-7); the bound adds our measured
+    // Measured 3.2e-7 (2.9e-7 with the earlier truncated-SVD operator of the box correction):
+    // inside the FEM's own error bar (4e-7); the bound adds our measured
     // difference once more for the box basis's floor.
     assert!(err < fem_error + 3e-7, "{}", r[(0, 0)]);
     // By symmetry the translations are equal and decouple from each other and from rotation, up
-    // to rounding in the wall data amplified by the regularised pseudo-inverse (its cutoff 1e-10
-    // bounds the amplification by 1e10): measured 3.5e-9.
+    // to rounding in the wall data amplified by the regularised least-squares operator (Tikhonov,
+    // lambda = 1e-9 sigma_max: gain at most 1 / (2 lambda)): measured 6.9e-9 (3.2e-9 with the
+    // truncated SVD of cutoff 1e-10 it replaced).
     let sym = [(0, 1), (0, 2), (1, 2)]
         .iter()
         .fold((r[(0, 0)] - r[(1, 1)]).abs(), |m, &(i, j)| {
@@ -326,7 +328,7 @@ fn default_pair_matches_the_fem_matrix() {
         })
         / max_abs(&r);
     println!("symmetry defect {sym:.1e}");
-    // measured 4.2e-9
+    // measured 7.7e-9 (6.4e-9 with the truncated-SVD operator)
     assert!(sym < 1.5e-8);
     for i in 0..6 {
         for j in 0..6 {
@@ -488,7 +490,9 @@ fn lubrication_asymptotics() {
     let shear = (r3[(0, 0)] / r1[(0, 0)]).ln() / (0.5f64).ln();
     let rot = (r3[(2, 2)] / r1[(2, 2)]).ln() / (0.5f64).ln();
     println!("wall squeeze: c(0.01) {c1:.6} c(0.02) {c2:.6} extrapolated {c0:.6} vs 3 sqrt2 pi {exact:.6} (rel {:.1e}); shear exponent {shear:.3}, rotation exponent {rot:.3}", c0 / exact - 1.0);
-    // Measured 7e-6 (the next term is quadratic in g).
+    // Measured 2.4e-5 (2.1e-5 with the truncated-SVD operator; the next term is quadratic in g).
+    // The box correction's floor for a disc 0.01a from a wall scatters it by about 3e-5 with the
+    // operator's regularisation (docs/spectral-flow.md History).
     assert!((c0 / exact - 1.0).abs() < 5e-5);
     // Measured -0.494 and -0.493 (the next terms are relatively O(g^(1/2)) there).
     assert!(
@@ -617,7 +621,7 @@ fn symmetric_positive_definite_and_mirror_symmetric() {
         );
         let a = asymmetry(&r);
         println!("{n} random discs: asymmetry {a:.1e}");
-        // Measured 1.5e-6 (8) and 4.6e-6 (16): the box correction's floor with discs near the
+        // Measured 1.6e-6 (8) and 4.6e-6 (16): the box correction's floor with discs near the
         // walls and corners (docs/spectral-flow.md).
         assert!(a < 1e-5, "{a}");
         assert!(
@@ -641,7 +645,7 @@ fn symmetric_positive_definite_and_mirror_symmetric() {
         .max(r[(2, 1)].abs())
         / r[(1, 1)];
     println!("disc on the symmetry line: coupling defect {defect:.1e}");
-    // measured 6.2e-9
+    // measured 4.0e-9
     assert!(defect < 1.5e-8, "{r}");
     assert!(
         r[(0, 2)].abs() > 1e-3 * r[(0, 0)],
@@ -673,7 +677,7 @@ fn symmetric_positive_definite_and_mirror_symmetric() {
         }
     }
     println!("mirror pair: max deviation {:.1e}", worst / max_abs(&r));
-    // measured 9.1e-9 (the rounding floor of the box correction)
+    // measured 1.1e-8 (the rounding floor of the box correction)
     assert!(worst < 2e-8 * max_abs(&r), "{worst}");
 }
 

@@ -784,7 +784,7 @@ pub(crate) mod tests {
             worst = worst.max((w - w_ref).norm());
         }
         // Measured 1.3e-8 with the truncated-SVD pseudo-inverse (cutoff 1e-10) and weighted rows,
-        // 1.7e-8 with the Tikhonov operator (lambda = 1e-10 sigma_max) that replaced it.
-        assert!(worst < 3e-8, "worst {worst}");
+        // 8.3e-9 with the Tikhonov operator (lambda = 1e-9 sigma_max) that replaced it.
+        assert!(worst < 2e-8, "worst {worst}");
     }
 }

@@ -22,10 +22,43 @@
 use super::dense::{gemm_add, gemm_sub, PANEL};
 
 /// Power iterations for the largest singular value: `lambda` needs it only to a few per cent
-/// (cutoffs 1e-8..1e-10 give equal results, `docs/spectral-flow.md` History); 20 iterations from
-/// a fixed start give it to better than 1 % on the box bases (their top singular values are not
-/// clustered), and a fixed count keeps the result bit-reproducible.
-const POWER_ITERATIONS: usize = 20;
+/// (regularisations 1e-10..1e-9 give results equal to the box correction's floor,
+/// `docs/spectral-flow.md` History). The top singular values of the box bases are clustered, so
+/// the iteration creeps (corner basis: 5.9489 after 6 iterations, 5.9527 after 8, 5.9689 after
+/// 20), but 8 give it to 0.3 %; a fixed count keeps the result bit-reproducible.
+const POWER_ITERATIONS: usize = 8;
+
+/// `sum a_i b_i` in eight interleaved partial sums (a fixed order, so the same bits on every
+/// run): independent additions that the compiler vectorises, where one running sum would wait
+/// for each add's latency (the panel factorisation is made of these). Compiled for the baseline
+/// and for AVX2 without FMA as the product kernel (`dense.rs`): each partial sum takes the same
+/// multiplies and adds in the same order in both copies, so both give the same bits.
+#[multiversion::multiversion(targets("x86_64+avx2"))]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut acc = [0.0; 8];
+    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for l in 0..8 {
+            acc[l] += x[l] * y[l];
+        }
+    }
+    let mut tail = 0.0;
+    for (x, y) in ra.iter().zip(rb) {
+        tail += x * y;
+    }
+    ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7])) + tail
+}
+
+/// `y -= alpha x` (the same copies as [`dot`]; element by element, so the same bits).
+#[multiversion::multiversion(targets("x86_64+avx2"))]
+fn sub_scaled(alpha: f64, x: &[f64], y: &mut [f64]) {
+    for (b, a) in y.iter_mut().zip(x) {
+        *b -= alpha * a;
+    }
+}
 
 /// Workspaces of [`tikhonov_operator`] for problems up to `m_max x n_max`.
 #[derive(Debug, Clone)]
@@ -45,7 +78,8 @@ pub(crate) struct LsqWorkspace {
     v: Vec<f64>,
     /// Their transpose, `PANEL x rows`.
     vt: Vec<f64>,
-    /// The block reflector's triangular factor `T` and its transpose (`PANEL x PANEL`).
+    /// The block reflectors' triangular factors `T`, one `PANEL x PANEL` block per panel (kept
+    /// from the factorisation for the accumulation of `Q`), and the current one's transpose.
     t: Vec<f64>,
     tt: Vec<f64>,
     /// `V^T C` and `T V^T C` (`PANEL x n`).
@@ -69,7 +103,7 @@ impl LsqWorkspace {
             rt: vec![0.0; n_max * n_max],
             v: vec![0.0; rows * PANEL],
             vt: vec![0.0; PANEL * rows],
-            t: vec![0.0; PANEL * PANEL],
+            t: vec![0.0; n_max.div_ceil(PANEL).max(1) * PANEL * PANEL],
             tt: vec![0.0; PANEL * PANEL],
             w: vec![0.0; PANEL * n_max],
             w2: vec![0.0; PANEL * n_max],
@@ -103,11 +137,7 @@ fn largest_singular_value(a: &[f64], m: usize, n: usize, x: &mut [f64], y: &mut 
             }
         }
         for (c, xc) in x.iter_mut().enumerate() {
-            *xc = a[c * m..(c + 1) * m]
-                .iter()
-                .zip(y.iter())
-                .map(|(p, q)| p * q)
-                .sum();
+            *xc = dot(&a[c * m..(c + 1) * m], y);
         }
         // ||A^T A x|| for unit x tends to sigma_max^2.
         let norm = x.iter().map(|v| v * v).sum::<f64>().sqrt();
@@ -122,8 +152,8 @@ fn largest_singular_value(a: &[f64], m: usize, n: usize, x: &mut [f64], y: &mut 
 
 /// The explicit Tikhonov least-squares operator of the column-major `m x n` matrix `a`
 /// (leading dimension `m`, `n <= m`), `lambda = rel sigma_max(A)`: writes
-/// `X = (A^T A + lambda^2 I)^-1 A^T` into `out` (`n x m`, column-major, leading dimension `n`).
-/// Allocates nothing.
+/// `X = (A^T A + lambda^2 I)^-1 A^T` into `out` (`n x m`, column-major, leading dimension `n`)
+/// and returns `lambda`. Allocates nothing.
 pub(crate) fn tikhonov_operator(
     a: &[f64],
     m: usize,
@@ -131,12 +161,12 @@ pub(crate) fn tikhonov_operator(
     rel: f64,
     ws: &mut LsqWorkspace,
     out: &mut [f64],
-) -> Result<(), LsqFailure> {
+) -> Result<f64, LsqFailure> {
     if n > m || m > ws.m_max || n > ws.n_max || a.len() < m * n || out.len() < m * n {
         return Err(LsqFailure::Size);
     }
     if n == 0 {
-        return Ok(());
+        return Ok(0.0);
     }
     if a[..m * n].iter().any(|v| !v.is_finite()) {
         return Err(LsqFailure::Degenerate);
@@ -196,9 +226,7 @@ pub(crate) fn tikhonov_operator(
             for k in j + 1..i1 {
                 let r = qr[k * big + j];
                 let yk = &right[(k - j - 1) * big..(k - j - 1) * big + m];
-                for (a, b) in yj.iter_mut().zip(yk) {
-                    *a -= r * b;
-                }
+                sub_scaled(r, yk, yj);
             }
             let d = qr[j * big + j];
             for v in yj.iter_mut() {
@@ -216,7 +244,7 @@ pub(crate) fn tikhonov_operator(
     if out[..m * n].iter().any(|v| !v.is_finite()) {
         return Err(LsqFailure::Degenerate);
     }
-    Ok(())
+    Ok(lambda)
 }
 
 /// Last row (exclusive) that the reflectors of the panel from column `k0` touch in `[A; lambda I]`
@@ -240,7 +268,7 @@ fn householder_qr(qr: &mut [f64], big: usize, m: usize, n: usize, ws: &mut LsqWo
         for j in k0..k0 + nb {
             let col = &mut qr[j * big..(j + 1) * big];
             let alpha = col[j];
-            let sigma: f64 = col[j + 1..re].iter().map(|v| v * v).sum();
+            let sigma = dot(&col[j + 1..re], &col[j + 1..re]);
             let tau = if sigma == 0.0 {
                 0.0
             } else {
@@ -259,38 +287,34 @@ fn householder_qr(qr: &mut [f64], big: usize, m: usize, n: usize, ws: &mut LsqWo
             let v = &left[j * big..(j + 1) * big];
             for c in 0..k0 + nb - j - 1 {
                 let cc = &mut right[c * big..(c + 1) * big];
-                let mut s = cc[j];
-                for r in j + 1..re {
-                    s += v[r] * cc[r];
-                }
-                let s = tau * s;
+                let s = tau * (cc[j] + dot(&v[j + 1..re], &cc[j + 1..re]));
                 cc[j] -= s;
-                for r in j + 1..re {
-                    cc[r] -= s * v[r];
-                }
+                sub_scaled(s, &v[j + 1..re], &mut cc[j + 1..re]);
             }
         }
         if k0 + nb < n {
             let rows = re - k0;
-            panel_reflector(qr, big, k0, nb, rows, ws);
+            panel_reflector(qr, big, k0, nb, rows, true, ws);
             // C -= V T^T (V^T C), C = rows k0..re of the trailing columns.
             let ncols = n - k0 - nb;
             let c = &mut qr[(k0 + nb) * big + k0..];
-            apply_block(c, big, rows, ncols, nb, true, ws);
+            apply_block(c, big, rows, ncols, k0, nb, true, ws);
         }
         k0 += nb;
     }
 }
 
 /// The explicit vectors `V` (`rows x nb`, leading dimension `rows`) and `V^T` of the panel at
-/// column `k0`, and the triangular factor `T` of `H_k0 ... H_{k0+nb-1} = I - V T V^T`
-/// (LAPACK's forward, columnwise recurrence: `T[0..i, i] = -tau_i T[0..i, 0..i] V^T v_i`).
+/// column `k0`, and (`with_t`, else kept from the factorisation) the triangular factor `T` of
+/// `H_k0 ... H_{k0+nb-1} = I - V T V^T` (LAPACK's forward, columnwise recurrence:
+/// `T[0..i, i] = -tau_i T[0..i, 0..i] V^T v_i`), stored as the panel's block of `ws.t`.
 fn panel_reflector(
     qr: &[f64],
     big: usize,
     k0: usize,
     nb: usize,
     rows: usize,
+    with_t: bool,
     ws: &mut LsqWorkspace,
 ) {
     let v = &mut ws.v[..rows * nb];
@@ -311,10 +335,14 @@ fn panel_reflector(
             vt[r * nb + i] = v[i * rows + r];
         }
     }
-    let t = &mut ws.t[..nb * nb];
-    t.iter_mut().for_each(|x| *x = 0.0);
+    let t0 = (k0 / PANEL) * PANEL * PANEL;
+    let t = &mut ws.t[t0..t0 + nb * nb];
     for i in 0..nb {
+        if !with_t {
+            break;
+        }
         let tau = ws.tau[k0 + i];
+        t[i * nb..(i + 1) * nb].iter_mut().for_each(|x| *x = 0.0);
         t[i * nb + i] = tau;
         if i == 0 {
             continue;
@@ -323,8 +351,7 @@ fn panel_reflector(
         let vi = &v[i * rows..(i + 1) * rows];
         for p in 0..i {
             let vp = &v[p * rows..(p + 1) * rows];
-            let s: f64 = vp[i..].iter().zip(&vi[i..]).map(|(a, b)| a * b).sum();
-            ws.x[p] = -tau * s;
+            ws.x[p] = -tau * dot(&vp[i..], &vi[i..]);
         }
         // T[0..i, i] = T[0..i, 0..i] z (upper triangular).
         for r in 0..i {
@@ -344,16 +371,20 @@ fn panel_reflector(
 }
 
 /// `C -= V T^T V^T C` (`transpose`, applying `H^T`) or `C -= V T V^T C` (applying `H`) for the
-/// `rows x ncols` block `c` (leading dimension `ld`) and the panel of [`panel_reflector`].
+/// `rows x ncols` block `c` (leading dimension `ld`) and the panel from column `k0` of
+/// [`panel_reflector`].
+#[allow(clippy::too_many_arguments)]
 fn apply_block(
     c: &mut [f64],
     ld: usize,
     rows: usize,
     ncols: usize,
+    k0: usize,
     nb: usize,
     transpose: bool,
     ws: &mut LsqWorkspace,
 ) {
+    let t0 = (k0 / PANEL) * PANEL * PANEL;
     if ncols == 0 {
         return;
     }
@@ -365,7 +396,7 @@ fn apply_block(
     let t = if transpose {
         &ws.tt[..nb * nb]
     } else {
-        &ws.t[..nb * nb]
+        &ws.t[t0..t0 + nb * nb]
     };
     gemm_add(nb, nb, ncols, t, nb, w, nb, w2, nb);
     gemm_sub(rows, nb, ncols, &ws.v[..rows * nb], rows, w2, nb, c, ld);
@@ -389,12 +420,22 @@ fn accumulate_q(big: usize, m: usize, n: usize, ws: &mut LsqWorkspace) {
         let re = row_end(k0, m, big);
         let rows = re - k0;
         // The panel's vectors are intact in `qr` (the trailing updates only touched later
-        // columns); rebuild V, V^T and T from them.
+        // columns); V and V^T again from them, T kept from the factorisation (which had no
+        // trailing columns to update after the last panel, hence no T for it).
         let qr = std::mem::take(&mut ws.qr);
-        panel_reflector(&qr, big, k0, nb, rows, ws);
+        panel_reflector(&qr, big, k0, nb, rows, k0 + nb >= n, ws);
         ws.qr = qr;
         let mut q = std::mem::take(&mut ws.q);
-        apply_block(&mut q[k0 * big + k0..], big, rows, n - k0, nb, false, ws);
+        apply_block(
+            &mut q[k0 * big + k0..],
+            big,
+            rows,
+            n - k0,
+            k0,
+            nb,
+            false,
+            ws,
+        );
         ws.q = q;
     }
 }
@@ -419,12 +460,13 @@ mod tests {
         u * DMatrix::from_diagonal(&nalgebra::DVector::from_column_slice(s)) * v.transpose()
     }
 
-    fn operator(a: &DMatrix<f64>, rel: f64) -> DMatrix<f64> {
+    /// The operator and its `lambda`.
+    fn operator(a: &DMatrix<f64>, rel: f64) -> (DMatrix<f64>, f64) {
         let (m, n) = a.shape();
         let mut ws = LsqWorkspace::new(m, n);
         let mut out = vec![0.0; m * n];
-        tikhonov_operator(a.as_slice(), m, n, rel, &mut ws, &mut out).unwrap();
-        DMatrix::from_column_slice(n, m, &out)
+        let lambda = tikhonov_operator(a.as_slice(), m, n, rel, &mut ws, &mut out).unwrap();
+        (DMatrix::from_column_slice(n, m, &out), lambda)
     }
 
     /// Exact Tikhonov operator from the SVD: `V diag(s / (s^2 + lambda^2)) U^T`.
@@ -436,7 +478,7 @@ mod tests {
 
     /// Well conditioned (singular values 1..10, several panels, a partial last panel): the
     /// operator is the pseudo-inverse to rounding, `lambda = 1e-10 sigma_max` changing it by
-    /// ~1e-20 relative. Measured 2.0e-15 relative to max|pinv|.
+    /// ~1e-20 relative. Measured 4.4e-15 relative to max|pinv|.
     #[test]
     fn well_conditioned_operator_is_the_pseudo_inverse() {
         let (m, n) = (150, 75);
@@ -444,10 +486,13 @@ mod tests {
             .map(|k| 10.0 - 9.0 * k as f64 / (n - 1) as f64)
             .collect();
         let a = matrix_with_spectrum(m, n, &s, 7);
-        let x = operator(&a, 1e-10);
+        let (x, lambda) = operator(&a, 1e-10);
+        // The power iteration's sigma_max: the top singular values 10, 9.88, ... are close, so
+        // it is short of 10 after its fixed count (measured 3.3 % low), harmless for lambda.
+        assert!((lambda / 1e-10 - s[0]).abs() < 0.07 * s[0], "{lambda:e}");
         let pinv = a.clone().pseudo_inverse(1e-14).unwrap();
         let err = (&x - &pinv).amax() / pinv.amax();
-        assert!(err < 1e-13, "relative error {err:e}");
+        assert!(err < 1e-14, "relative error {err:e}");
     }
 
     /// Ill conditioned (singular values 1 .. 1e-16, geometric: a third of them below the
@@ -462,14 +507,16 @@ mod tests {
             .collect();
         let a = matrix_with_spectrum(m, n, &s, 11);
         let rel = 1e-10;
-        let x = operator(&a, rel);
-        let lambda = rel * s[0];
+        let (x, lambda) = operator(&a, rel);
+        // sigma_max = 1 by the power iteration (the next singular value is 0.68): measured 2.4e-4
+        // low.
+        assert!((lambda / rel - s[0]).abs() < 5e-4, "{lambda:e}");
         let reference = svd_tikhonov(&a, lambda);
         // Both are accurate to their backward error: the residual of the regularised normal
-        // equations (A^T A + lambda^2 I) X = A^T is the same for the two (measured 3.65e-8 here,
-        // 3.90e-8 for the SVD route), and they differ by the conditioning of the regularised
-        // problem, about eps ||A|| / lambda = 1e-6 times a modest factor: measured 1.27e-5
-        // relative to max|X| (about 1 / (2 lambda)), 7.1e-8 after multiplication by A.
+        // equations (A^T A + lambda^2 I) X = A^T is the same for the two (measured 3.75e-8 here,
+        // 4.39e-8 for the SVD route), and they differ by the conditioning of the regularised
+        // problem, about eps ||A|| / lambda = 1e-6 times a modest factor: measured 8.7e-6
+        // relative to max|X| (about 1 / (2 lambda)), 5.0e-8 after multiplication by A.
         let normal = |x: &DMatrix<f64>| {
             (a.transpose() * &a * x + lambda * lambda * x - a.transpose()).amax()
         };
@@ -479,12 +526,12 @@ mod tests {
             "normal-equation residuals {res:e} {res_ref:e}"
         );
         let err = (&x - &reference).amax() / reference.amax();
-        assert!(err < 3e-5, "relative difference from the SVD route {err:e}");
+        assert!(err < 2e-5, "relative difference from the SVD route {err:e}");
         let filtered = (&a * (&x - &reference)).amax();
-        assert!(filtered < 2e-7, "difference after A {filtered:e}");
+        assert!(filtered < 1e-7, "difference after A {filtered:e}");
         // What the fit is for: data b = A c (plus noise of 1e-13). The residual of the fit is set
         // by the rounding of the data through an explicit operator of norm ~1e10, the same for
-        // both routes: measured 1.02e-8 here, 7.6e-9 by the truncated SVD (cutoff 1e-10).
+        // both routes: measured 6.4e-9 here, 7.6e-9 by the truncated SVD (cutoff 1e-10).
         let c = nalgebra::DVector::from_fn(n, |k, _| ((k * 7 % 13) as f64 - 6.0) / 6.0);
         let mut b = &a * &c;
         for (i, v) in b.iter_mut().enumerate() {

@@ -309,9 +309,9 @@ fn order_for(rho: f64, tol: f64) -> usize {
 impl SpectralStokes {
     /// Per-case precomputation (the container's operator: the box bases, their least-squares
     /// matrices and the storage of their operators, which are factorised on first use) and every
-    /// workspace for `radii.len()` discs. Errors on a
-    /// tolerance outside (0, 1), `max_order` below 4, no discs, a radius that is not finite and
-    /// positive, or a container that is not finite with positive size.
+    /// workspace for `radii.len()` discs. Errors on a tolerance outside (0, 1), `max_order` below
+    /// 4, no discs, a radius that is not finite and positive, or a container that is not finite
+    /// with positive size.
     pub fn new(
         container: Container,
         radii: &[f64],

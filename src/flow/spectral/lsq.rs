@@ -337,10 +337,8 @@ fn panel_reflector(
     }
     let t0 = (k0 / PANEL) * PANEL * PANEL;
     let t = &mut ws.t[t0..t0 + nb * nb];
-    for i in 0..nb {
-        if !with_t {
-            break;
-        }
+    let t_columns = if with_t { nb } else { 0 };
+    for i in 0..t_columns {
         let tau = ws.tau[k0 + i];
         t[i * nb..(i + 1) * nb].iter_mut().for_each(|x| *x = 0.0);
         t[i * nb + i] = tau;

@@ -3,24 +3,31 @@
 //! (leading dimension `ld`). Safe Rust and no allocation (nalgebra's `gemm` calls
 //! matrixmultiply, which allocates a packing buffer per call), so the kernels are our own:
 //!
-//! * one register-blocked product kernel ([`gemm_add`], [`gemm_sub`]): 8 x 4 blocks of `C`
-//!   accumulated in registers over the whole inner dimension, so that each loaded element of
-//!   `A` feeds four multiply-adds and `C` is read and written once;
-//! * the blocked right-looking LU: panels of [`PANEL`] columns, the trailing update through the
-//!   product kernel; the triangular solves by blocks of [`PANEL`] rows, also through it, for all
-//!   right-hand sides at once (one pass over the factors instead of one per right-hand side).
+//! * the general product kernel ([`gemm_add`], [`gemm_sub`]): 8 x 4 blocks of `C` accumulated
+//!   in registers over the whole inner dimension, so that each loaded element of `A` feeds four
+//!   multiply-adds and `C` is read and written once;
+//! * the packed product kernel of the LU and the solves ([`gemm_packed`]): the same sums for
+//!   every entry, in the same order, with `A` copied by chunks of rows into contiguous 8-row
+//!   micro-panels and `B` into 6-column micro-panels by the caller, and 8 x 6 blocks of `C` in
+//!   registers (fewer loads per multiply-add than 8 x 4; measured 1.3x the general kernel's
+//!   rate on cache-resident operands, `docs/spectral-flow.md`);
+//! * the blocked right-looking LU: panels of [`PANEL`] columns, each factorised recursively by
+//!   halves, the trailing update through the packed kernel; the triangular solves by blocks of
+//!   [`PANEL`] rows, also through it, for all right-hand sides at once (one pass over the factors
+//!   instead of one per right-hand side), the forward sweep skipping the right-hand sides that
+//!   are still zero above the block (a rigid motion's is nonzero only in its own disc's rows).
 //!
-//! The product kernel is compiled for the baseline instruction set and for AVX2, chosen at run
-//! time (`multiversion`, no `unsafe` here), with separate multiplies and adds, never fused: the
-//! same inputs give bit-identical results on every x86-64 processor, with or without AVX2.
-//! Fused multiply-adds were measured faster (`docs/spectral-flow.md`, History) but make the
-//! rounding depend on the processor, so they are not used.
+//! The product kernels and the factorisation are compiled for the baseline instruction set and
+//! for AVX2, chosen at run time (`multiversion`, no `unsafe` here), with separate multiplies and
+//! adds, never fused: the same inputs give bit-identical results on every x86-64 processor, with
+//! or without AVX2. Fused multiply-adds were measured faster (`docs/spectral-flow.md`, History)
+//! but make the rounding depend on the processor, so they are not used.
 
 // Index loops over coefficient arrays mirror the equations (c_m, d_m, alpha_n, ...).
 #![allow(clippy::needless_range_loop)]
 
 /// Panel width of the blocked factorisation and of the blocked triangular solves.
-pub(crate) const PANEL: usize = 32;
+pub(crate) const PANEL: usize = 64;
 
 /// Rows of the register block of the product kernel.
 const MR: usize = 8;
@@ -30,7 +37,7 @@ const NR: usize = 4;
 /// Length of the scratch that [`lu_factor`] and [`lu_solve`] pack a block of rows into: enough
 /// for `n` unknowns and `nrhs` right-hand sides.
 pub(crate) fn pack_len(n: usize, nrhs: usize) -> usize {
-    PANEL * n.max(nrhs)
+    packed_b_len(PANEL, n.max(nrhs)) + apack_len(PANEL)
 }
 
 /// `acc[c][r] = sum_p a[p lda + r] b_c[p]` for an `R x C` block (`R <= MR`, `C <= NR`).
@@ -135,6 +142,170 @@ fn gemm(
     }
 }
 
+/// Rows of `a` packed at a time by [`gemm_packed`]: `MC x k` entries, 64 KB at `k = PANEL`, so
+/// that a chunk stays in the level-2 cache (512 KB on the benchmark machine) while every column
+/// block of `b` streams past it.
+const MC: usize = PMR * (256 / PMR);
+
+/// Rows of the register block of the packed kernel (a multiple of 4: AVX2 lanes).
+const PMR: usize = 8;
+
+/// Four-lane groups in a column of the packed kernel's register block.
+const PL: usize = PMR / 4;
+
+/// Columns of the register block of the packed kernel.
+const PNR: usize = 6;
+
+/// Length of the `a` packing scratch of [`gemm_packed`] for an inner dimension `k`.
+const fn apack_len(k: usize) -> usize {
+    MC * k
+}
+
+/// Rows `i0..i0 + mc` of `a` (`k` columns) into `dst` as consecutive `PMR x k` micro-panels, each
+/// column's `PMR` rows contiguous (the order the kernel reads them); the rows of the last
+/// micro-panel beyond `mc` are zero (computed, never stored).
+#[inline(always)]
+fn pack_rows(mc: usize, k: usize, a: &[f64], lda: usize, i0: usize, dst: &mut [f64]) {
+    let panels = mc.div_ceil(PMR);
+    for ib in 0..panels {
+        let rows = PMR.min(mc - ib * PMR);
+        let d = &mut dst[ib * PMR * k..(ib + 1) * PMR * k];
+        for p in 0..k {
+            let src = &a[p * lda + i0 + ib * PMR..p * lda + i0 + ib * PMR + rows];
+            let dp = &mut d[p * PMR..p * PMR + PMR];
+            dp[..rows].copy_from_slice(src);
+            dp[rows..].iter_mut().for_each(|v| *v = 0.0);
+        }
+    }
+}
+
+/// Four lanes: one AVX2 register of the packed kernel.
+type Lanes = [f64; 4];
+
+/// Column `j` of a `k x n` right factor (`col`, `k` entries) into its packed form `bp`:
+/// micro-panels of [`PNR`] columns, each row's `PNR` entries contiguous (the order the kernel
+/// broadcasts them); see [`packed_b_len`].
+#[inline(always)]
+fn pack_b_column(bp: &mut [f64], k: usize, j: usize, col: &[f64]) {
+    let base = (j / PNR) * PNR * k + j % PNR;
+    for (p, v) in col[..k].iter().enumerate() {
+        bp[base + p * PNR] = *v;
+    }
+}
+
+/// Zeroes the padding columns `n..` of the last micro-panel of a packed right factor.
+#[inline(always)]
+fn pad_b(bp: &mut [f64], k: usize, n: usize) {
+    for j in n..n.div_ceil(PNR) * PNR {
+        let base = (j / PNR) * PNR * k + j % PNR;
+        for p in 0..k {
+            bp[base + p * PNR] = 0.0;
+        }
+    }
+}
+
+/// Entries of a packed `k x n` right factor (columns padded to a multiple of [`PNR`]).
+const fn packed_b_len(k: usize, n: usize) -> usize {
+    k * n.div_ceil(PNR) * PNR
+}
+
+/// `acc[c][r] = sum_p ap[p PMR + r] bp[p PNR + c]` for a packed `PMR x k` micro-panel of the left
+/// factor and a packed `k x PNR` one of the right: for every entry the same multiplies and adds,
+/// in the same order, as [`block`]. Written on explicit four-lane arrays (two per column of the
+/// block) so that the vectoriser maps each onto one register: 12 accumulators, 2 loads of the
+/// left factor and one broadcast at a time fit the 16 AVX2 registers.
+#[inline(always)]
+fn packed_block(k: usize, ap: &[f64], bp: &[f64]) -> [[Lanes; PL]; PNR] {
+    let mut acc: [[Lanes; PL]; PNR] = [[[0.0; 4]; PL]; PNR];
+    for (col, row) in ap[..k * PMR]
+        .chunks_exact(PMR)
+        .zip(bp[..k * PNR].chunks_exact(PNR))
+    {
+        let lanes: [&Lanes; PL] =
+            std::array::from_fn(|g| col[4 * g..4 * g + 4].try_into().expect("4 rows"));
+        for c in 0..PNR {
+            let bv = row[c];
+            for g in 0..PL {
+                for l in 0..4 {
+                    acc[c][g][l] += lanes[g][l] * bv;
+                }
+            }
+        }
+    }
+    acc
+}
+
+/// `c += sign a b` as [`gemm`], bit for bit, with `b` given packed (`bp`, see
+/// [`pack_b_column`]) and the rows of `a` packed by chunks of [`MC`] into `apack` (at least
+/// [`apack_len`]`(k)` entries): the strided columns of a tall `a` are read once per chunk
+/// instead of once per column block of `b`, and the kernel then reads contiguous,
+/// cache-resident memory.
+#[multiversion::multiversion(targets("x86_64+avx2"))]
+#[allow(clippy::too_many_arguments)]
+fn gemm_packed(
+    sign: f64,
+    m: usize,
+    k: usize,
+    n: usize,
+    a: &[f64],
+    lda: usize,
+    bp: &[f64],
+    c: &mut [f64],
+    ldc: usize,
+    apack: &mut [f64],
+) {
+    if m == 0 || n == 0 || k == 0 {
+        return;
+    }
+    let mut i0 = 0;
+    while i0 < m {
+        let mc = MC.min(m - i0);
+        let panels = mc.div_ceil(PMR);
+        pack_rows(mc, k, a, lda, i0, apack);
+        let mut j = 0;
+        while j < n {
+            let nc = PNR.min(n - j);
+            let b = &bp[j * k..(j + PNR) * k];
+            for ib in 0..panels {
+                let ap = &apack[ib * PMR * k..(ib + 1) * PMR * k];
+                let rows = PMR.min(mc - ib * PMR);
+                let acc = packed_block(k, ap, b);
+                store_packed(c, ldc, i0 + ib * PMR, j, rows, nc, sign, &acc);
+            }
+            j += nc;
+        }
+        i0 += mc;
+    }
+}
+
+/// The first `rows` rows and `cols` columns of a block of [`packed_block`] into `c` from row
+/// `i`, column `j`: `c += sign acc`, as [`store`].
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn store_packed(
+    c: &mut [f64],
+    ldc: usize,
+    i: usize,
+    j: usize,
+    rows: usize,
+    cols: usize,
+    sign: f64,
+    acc: &[[Lanes; PL]; PNR],
+) {
+    for cc in 0..cols {
+        let dst = &mut c[(j + cc) * ldc + i..(j + cc) * ldc + i + rows];
+        if rows == PMR {
+            for r in 0..PMR {
+                dst[r] += sign * acc[cc][r / 4][r % 4];
+            }
+        } else {
+            for r in 0..rows {
+                dst[r] += sign * acc[cc][r / 4][r % 4];
+            }
+        }
+    }
+}
+
 /// `c += a b` for column-major blocks: `a` is `m x k` (leading dimension `lda`), `b` is `k x n`
 /// (`ldb`), `c` is `m x n` (`ldc`).
 #[allow(clippy::too_many_arguments)]
@@ -170,8 +341,12 @@ pub(crate) fn gemm_sub(
 
 /// Factorises the leading `n x n` block of the column-major `a` (leading dimension `ld`) in
 /// place: `P A = L U`, unit lower `L` below the diagonal, `U` on and above it; `piv[k]` is the
-/// row swapped with row `k` at step `k`. `pack` is scratch of [`pack_len`]`(n, 0)` entries.
-/// Returns the first column with a zero pivot, if any.
+/// row swapped with row `k` at step `k`. The columns of `L` of each panel are stored in the row
+/// order of that panel (the later panels' swaps are not applied to them): [`lu_solve`] applies
+/// the swaps panel by panel. `pack` is scratch of [`pack_len`]`(n, 0)` entries. Panels of
+/// [`PANEL`] columns, each factorised recursively ([`panel_factor`]); the trailing update
+/// through the packed product kernel. Returns the first column with a zero pivot, if any.
+#[multiversion::multiversion(targets("x86_64+avx2"))]
 pub(crate) fn lu_factor(
     a: &mut [f64],
     ld: usize,
@@ -179,12 +354,80 @@ pub(crate) fn lu_factor(
     piv: &mut [usize],
     pack: &mut [f64],
 ) -> Option<usize> {
-    debug_assert!(a.len() >= ld * n && ld >= n && piv.len() >= n && pack.len() >= PANEL * n);
+    debug_assert!(a.len() >= ld * n && ld >= n && piv.len() >= n && pack.len() >= pack_len(n, 0));
+    let (pack, apack) = pack.split_at_mut(packed_b_len(PANEL, n));
     let mut k0 = 0;
     while k0 < n {
         let nb = PANEL.min(n - k0);
         let kend = k0 + nb;
-        for k in k0..kend {
+        if let Some(col) = panel_factor(a, ld, n, k0, kend, k0, kend, piv, pack, apack) {
+            return Some(col);
+        }
+        if kend < n {
+            let (left, right) = a.split_at_mut(kend * ld);
+            let nc = n - kend;
+            // The panel's row swaps in the trailing columns only: the columns of `L` before
+            // the panel keep the row order they were computed in, and `lu_solve` applies each
+            // panel's swaps to the right-hand sides just before that panel's step (the same
+            // products on the same values, half the scattered row swaps).
+            for c in 0..nc {
+                let col = &mut right[c * ld..c * ld + n];
+                for k in k0..kend {
+                    col.swap(k, piv[k]);
+                }
+            }
+            // U12 = L11^-1 A12, column by column, packed for the product kernel.
+            for c in 0..nc {
+                let col = &mut right[c * ld..c * ld + n];
+                unit_lower_panel_solve(left, ld, k0, kend, col);
+                pack_b_column(pack, nb, c, &col[k0..kend]);
+            }
+            pad_b(pack, nb, nc);
+            // A22 -= L21 U12.
+            gemm_packed(
+                -1.0,
+                n - kend,
+                nb,
+                nc,
+                &left[k0 * ld + kend..],
+                ld,
+                pack,
+                &mut right[kend..],
+                ld,
+                apack,
+            );
+        }
+        k0 = kend;
+    }
+    None
+}
+
+/// Columns below which [`panel_factor`] stops halving and eliminates column by column.
+const PANEL_LEAF: usize = 8;
+
+/// Factorises columns `c0..c1` (rows `c0..n`) of the panel `k0..kend` of [`lu_factor`],
+/// recursively: the left half, then the right half's rows `c0..cm` by the unit lower triangle
+/// and its rows below by the product kernel, then the right half. Row swaps are applied to every
+/// column of the panel at once (the columns outside it are swapped after the panel). The same
+/// multiplies and subtractions as the column-by-column elimination, grouped by halves, so the
+/// tall panel is swept `log2(PANEL / PANEL_LEAF) + PANEL_LEAF` times instead of `PANEL` times:
+/// it is larger than the level-2 cache at 2000 unknowns.
+#[allow(clippy::too_many_arguments)]
+#[multiversion::multiversion(targets("x86_64+avx2"))]
+fn panel_factor(
+    a: &mut [f64],
+    ld: usize,
+    n: usize,
+    k0: usize,
+    kend: usize,
+    c0: usize,
+    c1: usize,
+    piv: &mut [usize],
+    bpack: &mut [f64],
+    apack: &mut [f64],
+) -> Option<usize> {
+    if c1 - c0 <= PANEL_LEAF {
+        for k in c0..c1 {
             let col = &a[k * ld..k * ld + n];
             let (mut p, mut best) = (k, col[k].abs());
             for (i, v) in col.iter().enumerate().skip(k + 1) {
@@ -197,8 +440,6 @@ pub(crate) fn lu_factor(
             if best == 0.0 {
                 return Some(k);
             }
-            // Swap inside the panel now, in the other columns after the panel (one pass per
-            // column instead of a strided pass over all columns per pivot).
             if p != k {
                 for c in k0..kend {
                     a.swap(c * ld + k, c * ld + p);
@@ -208,10 +449,10 @@ pub(crate) fn lu_factor(
             for v in &mut a[k * ld + k + 1..k * ld + n] {
                 *v *= inv;
             }
-            // Rank-1 update of the rest of the panel.
+            // Rank-1 update of the rest of the leaf.
             let (left, right) = a.split_at_mut((k + 1) * ld);
             let lcol = &left[k * ld + k + 1..k * ld + n];
-            for c in 0..kend - (k + 1) {
+            for c in 0..c1 - (k + 1) {
                 let col = &mut right[c * ld..c * ld + n];
                 let u = col[k];
                 if u != 0.0 {
@@ -221,37 +462,33 @@ pub(crate) fn lu_factor(
                 }
             }
         }
-        for c in (0..k0).chain(kend..n) {
-            let col = &mut a[c * ld..c * ld + n];
-            for k in k0..kend {
-                col.swap(k, piv[k]);
-            }
-        }
-        if kend < n {
-            let (left, right) = a.split_at_mut(kend * ld);
-            let nc = n - kend;
-            // U12 = L11^-1 A12, column by column, packed (nb x nc) for the product kernel.
-            for c in 0..nc {
-                let col = &mut right[c * ld..c * ld + n];
-                unit_lower_panel_solve(left, ld, k0, kend, col);
-                pack[c * nb..(c + 1) * nb].copy_from_slice(&col[k0..kend]);
-            }
-            // A22 -= L21 U12.
-            gemm_sub(
-                n - kend,
-                nb,
-                nc,
-                &left[k0 * ld + kend..],
-                ld,
-                &pack[..nb * nc],
-                nb,
-                &mut right[kend..],
-                ld,
-            );
-        }
-        k0 = kend;
+        return None;
     }
-    None
+    let cm = c0 + (c1 - c0) / 2;
+    if let Some(col) = panel_factor(a, ld, n, k0, kend, c0, cm, piv, bpack, apack) {
+        return Some(col);
+    }
+    let (left, right) = a.split_at_mut(cm * ld);
+    let (w, h) = (cm - c0, c1 - cm);
+    for c in 0..h {
+        let col = &mut right[c * ld..c * ld + n];
+        unit_lower_panel_solve(left, ld, c0, cm, col);
+        pack_b_column(bpack, w, c, &col[c0..cm]);
+    }
+    pad_b(bpack, w, h);
+    gemm_packed(
+        -1.0,
+        n - cm,
+        w,
+        h,
+        &left[c0 * ld + cm..],
+        ld,
+        bpack,
+        &mut right[cm..],
+        ld,
+        apack,
+    );
+    panel_factor(a, ld, n, k0, kend, cm, c1, piv, bpack, apack)
 }
 
 /// Rows `k0..kend` of `col` overwritten by `L^-1 col` for the unit lower triangle of the
@@ -275,6 +512,7 @@ fn unit_lower_panel_solve(lu: &[f64], ld: usize, k0: usize, kend: usize, col: &m
 /// By blocks of [`PANEL`] rows: the small triangle for every right-hand side, then the rest of
 /// the rows through the product kernel.
 #[allow(clippy::too_many_arguments)]
+#[multiversion::multiversion(targets("x86_64+avx2"))]
 pub(crate) fn lu_solve(
     lu: &[f64],
     ld: usize,
@@ -285,34 +523,51 @@ pub(crate) fn lu_solve(
     nrhs: usize,
     pack: &mut [f64],
 ) {
-    debug_assert!(pack.len() >= PANEL * nrhs);
-    for r in 0..nrhs {
-        let col = &mut b[r * ldb..r * ldb + n];
-        for k in 0..n {
-            col.swap(k, piv[k]);
-        }
-    }
-    // Forward: L y = b.
+    debug_assert!(pack.len() >= pack_len(0, nrhs));
+    let (pack, apack) = pack.split_at_mut(packed_b_len(PANEL, nrhs));
+    // Forward: L y = P b, panel by panel: the panel's row swaps (see `lu_factor`), then its
+    // triangle and the product for the rows below. Only the first `active` right-hand sides
+    // take part: the others are still zero in every row above the panel's end, so the step
+    // would leave them unchanged (a rigid motion's right-hand side is nonzero only in its
+    // own disc's rows, so about two thirds of the forward products are skipped).
+    let mut active = 0;
     let mut k0 = 0;
     while k0 < n {
         let nb = PANEL.min(n - k0);
         let kend = k0 + nb;
         for r in 0..nrhs {
             let col = &mut b[r * ldb..r * ldb + n];
-            unit_lower_panel_solve(lu, ld, k0, kend, col);
-            pack[r * nb..(r + 1) * nb].copy_from_slice(&col[k0..kend]);
+            for k in k0..kend {
+                col.swap(k, piv[k]);
+            }
         }
+        // Right-hand sides from `active` on are zero above row `k0` (they were inactive at
+        // the previous panel, whose swaps stayed below its own first row); the last of them
+        // with a nonzero in this panel's rows ends the active prefix.
+        for r in (active..nrhs).rev() {
+            if b[r * ldb + k0..r * ldb + kend].iter().any(|v| *v != 0.0) {
+                active = r + 1;
+                break;
+            }
+        }
+        for r in 0..active {
+            let col = &mut b[r * ldb..r * ldb + n];
+            unit_lower_panel_solve(lu, ld, k0, kend, col);
+            pack_b_column(pack, nb, r, &col[k0..kend]);
+        }
+        pad_b(pack, nb, active);
         if kend < n {
-            gemm_sub(
+            gemm_packed(
+                -1.0,
                 n - kend,
                 nb,
-                nrhs,
+                active,
                 &lu[k0 * ld + kend..],
                 ld,
-                &pack[..nb * nrhs],
-                nb,
+                pack,
                 &mut b[kend..],
                 ldb,
+                apack,
             );
         }
         k0 = kend;
@@ -334,20 +589,11 @@ pub(crate) fn lu_solve(
                     }
                 }
             }
-            pack[r * nb..(r + 1) * nb].copy_from_slice(&col[k0..kend]);
+            pack_b_column(pack, nb, r, &col[k0..kend]);
         }
+        pad_b(pack, nb, nrhs);
         if k0 > 0 {
-            gemm_sub(
-                k0,
-                nb,
-                nrhs,
-                &lu[k0 * ld..],
-                ld,
-                &pack[..nb * nrhs],
-                nb,
-                b,
-                ldb,
-            );
+            gemm_packed(-1.0, k0, nb, nrhs, &lu[k0 * ld..], ld, pack, b, ldb, apack);
         }
         kend = k0;
     }
@@ -377,6 +623,8 @@ mod tests {
             (33, 7),
             (70, 65),
             (131, 3),
+            // Several panels of 64 with a remainder; more rows than a packed chunk (256).
+            (300, 13),
         ] {
             let ld = n + 3;
             let mut a = vec![0.0; ld * ld];
@@ -465,5 +713,108 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// The packed kernel performs, for every entry, the scalar loop's multiplies and adds in
+    /// its order, so it matches it bit for bit: row counts across the 8-row micro-panels and the
+    /// chunks of `MC` rows, column counts across the 6-column micro-panels, odd inner lengths.
+    /// The packing scratch starts as NaN, so that a padding entry that reached a stored result
+    /// would show.
+    #[test]
+    fn packed_products_are_bitwise_those_of_the_scalar_loop() {
+        let mut s = 31u64;
+        for (m, k, n) in [
+            (1, 1, 1),
+            (7, 5, 5),
+            (9, 64, 13),
+            (MC + 11, 37, 6),
+            (2 * MC + 3, 64, 7),
+            (300, 1, 19),
+        ] {
+            for sign in [-1.0, 1.0] {
+                let (lda, ldb, ldc) = (m + 1, k + 2, m + 3);
+                let a: Vec<f64> = (0..lda * k).map(|_| rnd(&mut s)).collect();
+                let b: Vec<f64> = (0..ldb * n).map(|_| rnd(&mut s)).collect();
+                let c: Vec<f64> = (0..ldc * n).map(|_| rnd(&mut s)).collect();
+                let mut bp = vec![f64::NAN; packed_b_len(k, n)];
+                for j in 0..n {
+                    pack_b_column(&mut bp, k, j, &b[j * ldb..j * ldb + k]);
+                }
+                pad_b(&mut bp, k, n);
+                let mut apack = vec![f64::NAN; apack_len(k)];
+                let mut fast = c.clone();
+                gemm_packed(sign, m, k, n, &a, lda, &bp, &mut fast, ldc, &mut apack);
+                for j in 0..n {
+                    for i in 0..m {
+                        let mut acc = 0.0;
+                        for q in 0..k {
+                            acc += a[q * lda + i] * b[j * ldb + q];
+                        }
+                        let scalar = c[j * ldc + i] + sign * acc;
+                        assert_eq!(
+                            fast[j * ldc + i].to_bits(),
+                            scalar.to_bits(),
+                            "m {m} k {k} n {n}: ({i}, {j})"
+                        );
+                    }
+                    for i in m..ldc {
+                        assert_eq!(fast[j * ldc + i], c[j * ldc + i], "rows beyond m untouched");
+                    }
+                }
+            }
+        }
+    }
+
+    /// Right-hand sides that are zero above some row (unit vectors, as the rigid motions' are)
+    /// are skipped by the forward sweep until a panel reaches them. Their solutions equal those
+    /// of the same solve with a dense right-hand side added last, which keeps every right-hand
+    /// side active from the first panel (equal as numbers: a skipped step could only have
+    /// changed the sign of a zero). Some unit vectors are out of row order, and the random
+    /// matrix pivots across the panels, so that rows move up before their panel.
+    #[test]
+    fn zero_leading_right_hand_sides_solve_as_dense_ones() {
+        let mut s = 4242u64;
+        let n = 200;
+        let ld = n + 1;
+        let mut a = vec![0.0; ld * n];
+        for v in a.iter_mut() {
+            *v = rnd(&mut s);
+        }
+        let a0 = a.clone();
+        let mut piv = vec![0; n];
+        let rows = [0, 1, 5, 40, 63, 64, 65, 130, 129, 199, 100, 150];
+        let nrhs = rows.len();
+        let mut pack = vec![0.0; pack_len(n, nrhs + 1)];
+        assert!(lu_factor(&mut a, ld, n, &mut piv, &mut pack).is_none());
+        let mut sparse = vec![0.0; ld * nrhs];
+        for (j, &r) in rows.iter().enumerate() {
+            sparse[j * ld + r] = 1.0 + j as f64;
+        }
+        let mut dense = sparse.clone();
+        dense.extend((0..ld).map(|_| rnd(&mut s)));
+        let b0 = sparse.clone();
+        lu_solve(&a, ld, n, &piv, &mut sparse, ld, nrhs, &mut pack);
+        lu_solve(&a, ld, n, &piv, &mut dense, ld, nrhs + 1, &mut pack);
+        assert_eq!(sparse[..], dense[..ld * nrhs]);
+        let mut err: f64 = 0.0;
+        for j in 0..nrhs {
+            for i in 0..n {
+                let ax: f64 = (0..n).map(|c| a0[c * ld + i] * sparse[j * ld + c]).sum();
+                err = err.max((ax - b0[j * ld + i]).abs());
+            }
+        }
+        assert!(err < 1e-10, "{err}");
+    }
+
+    /// A zero column past the first panel is reported, from inside the recursive panel.
+    #[test]
+    fn a_singular_matrix_reports_its_zero_column() {
+        let mut s = 5u64;
+        let n = 150;
+        let mut a: Vec<f64> = (0..n * n).map(|_| rnd(&mut s)).collect();
+        a[100 * n..101 * n].iter_mut().for_each(|v| *v = 0.0);
+        let mut piv = vec![0; n];
+        let mut pack = vec![0.0; pack_len(n, 0)];
+        assert_eq!(lu_factor(&mut a, n, n, &mut piv, &mut pack), Some(100));
     }
 }

@@ -9,10 +9,11 @@
 //! * the packed product kernel of the LU and the solves ([`gemm_packed`]): the same sums for
 //!   every entry, in the same order, with `A` copied by chunks of rows into contiguous 8-row
 //!   micro-panels and `B` into 6-column micro-panels by the caller, and 8 x 6 blocks of `C` in
-//!   registers (fewer loads per multiply-add than 8 x 4; measured 1.3x the general kernel's
-//!   rate on cache-resident operands, `docs/spectral-flow.md`);
+//!   registers (measured about 1.25x the general kernel's rate on cache-resident operands,
+//!   `docs/spectral-flow.md`);
 //! * the blocked right-looking LU: panels of [`PANEL`] columns, each factorised recursively by
-//!   halves, the trailing update through the packed kernel; the triangular solves by blocks of
+//!   halves, the panel's rows of the trailing columns by blocks of [`U12_BLOCK`] rows and the
+//!   trailing update through the packed kernel; the triangular solves by blocks of
 //!   [`PANEL`] rows, also through it, for all right-hand sides at once (one pass over the factors
 //!   instead of one per right-hand side), the forward sweep skipping the right-hand sides that
 //!   are still zero above the block (a rigid motion's is nonzero only in its own disc's rows).
@@ -26,8 +27,9 @@
 // Index loops over coefficient arrays mirror the equations (c_m, d_m, alpha_n, ...).
 #![allow(clippy::needless_range_loop)]
 
-/// Panel width of the blocked factorisation and of the blocked triangular solves.
-pub(crate) const PANEL: usize = 64;
+/// Panel width of the blocked factorisation and of the blocked triangular solves (128: 5-7 %
+/// faster than 64 at 2400 unknowns with the blocked `U12` substitution, docs/spectral-flow.md).
+pub(crate) const PANEL: usize = 128;
 
 /// Rows of the register block of the product kernel.
 const MR: usize = 8;
@@ -142,7 +144,7 @@ fn gemm(
     }
 }
 
-/// Rows of `a` packed at a time by [`gemm_packed`]: `MC x k` entries, 64 KB at `k = PANEL`, so
+/// Rows of `a` packed at a time by [`gemm_packed`]: `MC x k` entries, 256 KB at `k = PANEL`, so
 /// that a chunk stays in the level-2 cache (512 KB on the benchmark machine) while every column
 /// block of `b` streams past it.
 const MC: usize = PMR * (256 / PMR);
@@ -376,11 +378,38 @@ pub(crate) fn lu_factor(
                     col.swap(k, piv[k]);
                 }
             }
-            // U12 = L11^-1 A12, column by column, packed for the product kernel.
+            // U12 = L11^-1 A12 by blocks of U12_BLOCK rows: each block's small triangle column
+            // by column, the panel's rows below it by the product kernel; then U12 packed for
+            // the trailing update.
+            let mut r0 = k0;
+            while r0 < kend {
+                let r1 = (r0 + U12_BLOCK).min(kend);
+                for c in 0..nc {
+                    let col = &mut right[c * ld..c * ld + n];
+                    unit_lower_panel_solve(left, ld, r0, r1, col);
+                    if r1 < kend {
+                        pack_b_column(pack, r1 - r0, c, &col[r0..r1]);
+                    }
+                }
+                if r1 < kend {
+                    pad_b(pack, r1 - r0, nc);
+                    gemm_packed(
+                        -1.0,
+                        kend - r1,
+                        r1 - r0,
+                        nc,
+                        &left[r0 * ld + r1..],
+                        ld,
+                        pack,
+                        &mut right[r1..],
+                        ld,
+                        apack,
+                    );
+                }
+                r0 = r1;
+            }
             for c in 0..nc {
-                let col = &mut right[c * ld..c * ld + n];
-                unit_lower_panel_solve(left, ld, k0, kend, col);
-                pack_b_column(pack, nb, c, &col[k0..kend]);
+                pack_b_column(pack, nb, c, &right[c * ld + k0..c * ld + kend]);
             }
             pad_b(pack, nb, nc);
             // A22 -= L21 U12.
@@ -401,6 +430,9 @@ pub(crate) fn lu_factor(
     }
     None
 }
+
+/// Rows of the blocks of the `U12` substitution of [`lu_factor`].
+const U12_BLOCK: usize = 32;
 
 /// Columns below which [`panel_factor`] stops halving and eliminates column by column.
 const PANEL_LEAF: usize = 8;
@@ -623,7 +655,8 @@ mod tests {
             (33, 7),
             (70, 65),
             (131, 3),
-            // Several panels of 64 with a remainder; more rows than a packed chunk (256).
+            // Two panels of 128 and a remainder (each with blocks of the U12 substitution);
+            // more rows than a packed chunk (256).
             (300, 13),
         ] {
             let ld = n + 3;
@@ -782,7 +815,7 @@ mod tests {
         }
         let a0 = a.clone();
         let mut piv = vec![0; n];
-        let rows = [0, 1, 5, 40, 63, 64, 65, 130, 129, 199, 100, 150];
+        let rows = [0, 1, 5, 40, 127, 128, 129, 64, 130, 199, 100, 150];
         let nrhs = rows.len();
         let mut pack = vec![0.0; pack_len(n, nrhs + 1)];
         assert!(lu_factor(&mut a, ld, n, &mut piv, &mut pack).is_none());

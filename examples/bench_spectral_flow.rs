@@ -46,7 +46,8 @@ fn random_layout(n: usize, phi: f64, seed: u64) -> (f64, Vec<Vector2<f64>>) {
     (half, c)
 }
 
-/// Set-up time, the minimum time of one resistance matrix over `reps` and its phase split.
+/// Set-up time (with every box level's operator), the minimum time of one resistance matrix over
+/// `reps` and its phase split.
 fn bench(label: &str, half: f64, centers: &[Vector2<f64>], reps: usize) -> f64 {
     let n = centers.len();
     let t0 = cpu();
@@ -59,6 +60,10 @@ fn bench(label: &str, half: f64, centers: &[Vector2<f64>], reps: usize) -> f64 {
         SpectralStokesOptions::default(),
     )
     .expect("solver");
+    // Every box level's operator, which a run builds on its first use, is set-up here: the
+    // 64-disc case is timed once, and its first solve would otherwise include the wall and
+    // corner levels' factorisations.
+    s.build_box_operators().expect("box operators");
     let setup = cpu() - t0;
     let mut r = DMatrix::zeros(3 * n, 3 * n);
     let (mut best, mut phases) = (f64::INFINITY, [0.0; 5]);

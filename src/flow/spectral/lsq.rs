@@ -19,7 +19,10 @@
 //! Everything runs in the buffers of a [`LsqWorkspace`] allocated once: building an operator
 //! allocates nothing (it happens inside a time step, on the first use of a basis level).
 
-use super::dense::{gemm_add, gemm_sub, PANEL};
+use super::dense::{gemm_add, gemm_sub};
+
+/// Panel width of the blocked QR (columns per block reflector).
+const PANEL: usize = 32;
 
 /// Power iterations for the largest singular value: `lambda` needs it only to a few per cent
 /// (regularisations 1e-10..1e-9 give results equal to the box correction's floor,

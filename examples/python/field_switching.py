@@ -12,8 +12,8 @@ towards the field, the angle falls). Saves a PNG of angle, frequency and DEP for
 The FMU comes from `acdep fmu --out build/fmu/default` (FMI 2 or FMI 3 both work). By default
 the run uses the spectral fidelity (the FMU parameter model.fidelity = "spectral": the same
 physics as dns, exact for circles, multipole electric solution and spectral Stokes flow), which
-takes a few seconds for the default 0.5 s (measured: 3.1 s, Python start included) where dns
-would take minutes.
+takes a second or two for the default 0.5 s (measured: 1.6 s, Python start and the figure
+included, 0.3 s of it the FMU steps) where dns would take minutes.
 `--fidelity dipole` selects the point-dipole preview with the electrode-box corrections (about a
 second; 1 to 5 % off dns). `--fidelity dns` selects the grid model (sharp-interface electric
 solve, Maxwell stress, immersed-boundary Stokes flow): minutes for the same run on one core

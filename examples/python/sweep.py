@@ -16,7 +16,7 @@ each run finishes.
 
 By default the runs use the spectral fidelity (the FMU parameter model.fidelity = "spectral": the
 same physics as dns, exact for circles), about 0.3 s per default run on a worker (measured: the 25
-runs in 7.8 s on 2 workers, the cluster's start included) where dns would take minutes.
+runs in 5.0 s on 2 workers, the cluster's start included) where dns would take minutes.
 `--fidelity dipole` selects the point-dipole preview with the electrode-box corrections (well
 under a second per run; 1 to 5 % off dns). `--fidelity dns` selects the grid model
 (sharp-interface electric solve, Maxwell stress, immersed-boundary Stokes flow): up to 40 s of

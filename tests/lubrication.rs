@@ -472,7 +472,8 @@ fn spectral_resistance_matches_the_boundary_integral_reference() {
         }
     }
     println!("worst relative difference {worst:.2e}");
-    // Measured: 1.22e-6 (the wall's normal mode at 0.05a; every pair mode within 1.6e-7), the
-    // order of the spectral tolerance (1e-6); asserted at twice that.
+    // Measured: 8.1e-7 now (the wall's normal mode at 0.05a), 8.9e-7 with the truncated-SVD box
+    // operator and 1.22e-6 with earlier truncation rules (every pair mode within 1.6e-7): the
+    // order of the spectral tolerance (1e-6); asserted at about twice the largest of these.
     assert!(worst < 2.5e-6, "{worst}");
 }

@@ -82,7 +82,7 @@ fn bench(label: &str, half: f64, centers: &[Vector2<f64>], reps: usize) -> f64 {
     let max_order = s.orders().iter().max().copied().unwrap_or(0);
     let asym = (&r - r.transpose()).abs().max() / r.abs().max();
     println!(
-        "| {label} | {n} | {:.1} | {:.0} | {:.3} | {:.2} / {:.2} / {:.2} / {:.2} / {:.2} | {max_order} | {asym:.1e} |",
+        "| {label} | {n} | {:.1} | {:.0} | {:.3} | {:.2} / {:.2} / {:.2} / {:.2} / {:.2} | {max_order} | {} | {asym:.1e} |",
         2.0 * half,
         setup * 1e3,
         best * 1e3,
@@ -91,6 +91,7 @@ fn bench(label: &str, half: f64, centers: &[Vector2<f64>], reps: usize) -> f64 {
         phases[2] * 1e3,
         phases[3] * 1e3,
         phases[4] * 1e3,
+        s.low_unknowns(),
     );
     best
 }
@@ -102,8 +103,8 @@ fn main() {
         .unwrap_or(5);
     println!("CPU times (ms); phases: plan + images / near clusters / far pairs / box correction / dense solve");
     println!();
-    println!("| case | N | box side (a) | set-up | resistance | phases | max order | asymmetry |");
-    println!("|---|---|---|---|---|---|---|---|");
+    println!("| case | N | box side (a) | set-up | resistance | phases | max order | low unknowns | asymmetry |");
+    println!("|---|---|---|---|---|---|---|---|---|");
     let s45 = 0.5f64.sqrt();
     let pair = [
         Vector2::new(-1.5 * s45, -1.5 * s45),

@@ -467,6 +467,39 @@ fn the_tolerance_rule_meets_the_tolerance() {
     }
 }
 
+/// The tolerance holds for many discs, not only for the pairs and walls of the truncation rule:
+/// a 4 x 4 lattice at gap 0.6a (one near cluster whose diagonal pairs, centre distance 3.68a and
+/// rho 0.295, are far pairs just below `RHO_NEAR`: each disc has up to four far couplings cut
+/// at the far order `q_far` at once) and 16 random discs of area fraction 0.15 in their own box,
+/// against the same solver at tolerance 1e-10 (orders up to 22). Measured 5.7e-7 and 1.2e-7 at
+/// tolerance 1e-6, 9.9e-6 and 3.0e-6 at 1e-4. The lattice is what fixes `q_far`: a far order one lower (9 -> 8, the truncation
+/// constant 32 instead of 200 for far pairs) gives 1.7e-6 there (docs/spectral-flow.md,
+/// History).
+#[test]
+fn many_disc_layouts_meet_the_tolerance() {
+    let lattice: Vec<Vector2<f64>> = (0..16)
+        .map(|k| Vector2::new((k % 4) as f64 * 2.6 - 3.8, (k / 4) as f64 * 2.6 - 3.7))
+        .collect();
+    let (half, random) = random_layout(16, 0.15, 7);
+    let random_box = Container::Box {
+        half_width: half,
+        half_height: half,
+    };
+    for (label, container, centers) in [
+        ("lattice at gap 0.6a", BOX20, lattice),
+        ("random, area fraction 0.15", random_box, random),
+    ] {
+        let radii = vec![1.0; centers.len()];
+        let rref = resistance(container, &radii, &centers, options(1e-10, 96), None);
+        for tol in [1e-4, 1e-6] {
+            let r = resistance(container, &radii, &centers, options(tol, 64), None);
+            let err = max_abs(&(&r - &rref)) / max_abs(&rref);
+            println!("{label}: tolerance {tol:e}, error {err:.2e}");
+            assert!(err < tol, "{label} at {tol:e}: {err}");
+        }
+    }
+}
+
 #[test]
 fn lubrication_asymptotics() {
     let wall = |g: f64| {

@@ -18,11 +18,15 @@
 //!   instead of one per right-hand side), the forward sweep skipping the right-hand sides that
 //!   are still zero above the block (a rigid motion's is nonzero only in its own disc's rows).
 //!
-//! The product kernels and the factorisation are compiled for the baseline instruction set and
-//! for AVX2, chosen at run time (`multiversion`, no `unsafe` here), with separate multiplies and
-//! adds, never fused: the same inputs give bit-identical results on every x86-64 processor, with
-//! or without AVX2. Fused multiply-adds were measured faster (`docs/spectral-flow.md`, History)
-//! but make the rounding depend on the processor, so they are not used.
+//! The product kernels, the factorisation and the solves are compiled for the baseline
+//! instruction set, for AVX2 and for AVX-512 (F and VL), chosen at run time (`multiversion`, no
+//! `unsafe` here), with separate multiplies and adds, never fused: the same inputs give
+//! bit-identical results on every x86-64 processor, whichever copy it runs (each copy performs
+//! the same operations on every entry; the wider registers only take more entries at once).
+//! The AVX-512 copy is 5-10 % faster on the LU and about 12 % on the box correction's products
+//! than the AVX2 one (`docs/spectral-flow.md`, "Cost"). Fused multiply-adds were measured faster
+//! (`docs/spectral-flow.md`, History) but make the rounding depend on the processor, so they are
+//! not used.
 
 // Index loops over coefficient arrays mirror the equations (c_m, d_m, alpha_n, ...).
 #![allow(clippy::needless_range_loop)]
@@ -112,7 +116,7 @@ fn column_block<const C: usize>(
 /// Compiled twice, for the baseline and for AVX2 (4-wide registers), and chosen at run time by
 /// `multiversion`: the kernels below are `inline(always)`, so they are vectorised in each copy.
 /// AVX2 only, never FMA: multiplies and adds stay separate, so both copies give the same bits.
-#[multiversion::multiversion(targets("x86_64+avx2"))]
+#[multiversion::multiversion(targets("x86_64+avx512f+avx512vl", "x86_64+avx2"))]
 #[allow(clippy::too_many_arguments)]
 fn gemm(
     sign: f64,
@@ -242,7 +246,7 @@ fn packed_block(k: usize, ap: &[f64], bp: &[f64]) -> [[Lanes; PL]; PNR] {
 /// [`apack_len`]`(k)` entries): the strided columns of a tall `a` are read once per chunk
 /// instead of once per column block of `b`, and the kernel then reads contiguous,
 /// cache-resident memory.
-#[multiversion::multiversion(targets("x86_64+avx2"))]
+#[multiversion::multiversion(targets("x86_64+avx512f+avx512vl", "x86_64+avx2"))]
 #[allow(clippy::too_many_arguments)]
 fn gemm_packed(
     sign: f64,
@@ -348,7 +352,7 @@ pub(crate) fn gemm_sub(
 /// the swaps panel by panel. `pack` is scratch of [`pack_len`]`(n, 0)` entries. Panels of
 /// [`PANEL`] columns, each factorised recursively ([`panel_factor`]); the trailing update
 /// through the packed product kernel. Returns the first column with a zero pivot, if any.
-#[multiversion::multiversion(targets("x86_64+avx2"))]
+#[multiversion::multiversion(targets("x86_64+avx512f+avx512vl", "x86_64+avx2"))]
 pub(crate) fn lu_factor(
     a: &mut [f64],
     ld: usize,
@@ -445,7 +449,7 @@ const PANEL_LEAF: usize = 8;
 /// tall panel is swept `log2(PANEL / PANEL_LEAF) + PANEL_LEAF` times instead of `PANEL` times:
 /// it is larger than the level-2 cache at 2000 unknowns.
 #[allow(clippy::too_many_arguments)]
-#[multiversion::multiversion(targets("x86_64+avx2"))]
+#[multiversion::multiversion(targets("x86_64+avx512f+avx512vl", "x86_64+avx2"))]
 fn panel_factor(
     a: &mut [f64],
     ld: usize,
@@ -540,11 +544,13 @@ fn unit_lower_panel_solve(lu: &[f64], ld: usize, k0: usize, kend: usize, col: &m
 }
 
 /// Solves `A X = B` in place for the leading `n x nrhs` block of the column-major `b` (leading
-/// dimension `ldb`), from [`lu_factor`]; `pack` is scratch of [`pack_len`]`(0, nrhs)` entries.
-/// By blocks of [`PANEL`] rows: the small triangle for every right-hand side, then the rest of
-/// the rows through the product kernel.
+/// dimension `ldb`), from [`lu_factor`], for the unknowns from `first` on: rows `first..n` of
+/// `b` end as those of `X`, and rows `0..first` hold the forward solution, which
+/// [`lu_solve_rest`] completes. `first = 0` is the full solve. `pack` is scratch of
+/// [`pack_len`]`(0, nrhs)` entries. By blocks of [`PANEL`] rows: the small triangle for every
+/// right-hand side, then the rest of the rows through the product kernel.
 #[allow(clippy::too_many_arguments)]
-#[multiversion::multiversion(targets("x86_64+avx2"))]
+#[multiversion::multiversion(targets("x86_64+avx512f+avx512vl", "x86_64+avx2"))]
 pub(crate) fn lu_solve(
     lu: &[f64],
     ld: usize,
@@ -553,15 +559,16 @@ pub(crate) fn lu_solve(
     b: &mut [f64],
     ldb: usize,
     nrhs: usize,
+    first: usize,
     pack: &mut [f64],
 ) {
-    debug_assert!(pack.len() >= pack_len(0, nrhs));
+    debug_assert!(pack.len() >= pack_len(0, nrhs) && first <= n);
     let (pack, apack) = pack.split_at_mut(packed_b_len(PANEL, nrhs));
     // Forward: L y = P b, panel by panel: the panel's row swaps (see `lu_factor`), then its
     // triangle and the product for the rows below. Only the first `active` right-hand sides
     // take part: the others are still zero in every row above the panel's end, so the step
     // would leave them unchanged (a rigid motion's right-hand side is nonzero only in its
-    // own disc's rows, so about two thirds of the forward products are skipped).
+    // own read-out equations, so most of the forward products are skipped).
     let mut active = 0;
     let mut k0 = 0;
     while k0 < n {
@@ -604,13 +611,74 @@ pub(crate) fn lu_solve(
         }
         k0 = kend;
     }
-    // Backward: U x = y, blocks from the last.
+    upper_solve(lu, ld, first, n, b, ldb, nrhs, pack, apack);
+}
+
+/// Completes a [`lu_solve`] from `first` to the full solution: the solved rows `first..n`
+/// enter rows `0..first`, which are then solved. `pack` as for [`lu_solve`].
+#[allow(clippy::too_many_arguments)]
+#[multiversion::multiversion(targets("x86_64+avx512f+avx512vl", "x86_64+avx2"))]
+pub(crate) fn lu_solve_rest(
+    lu: &[f64],
+    ld: usize,
+    n: usize,
+    b: &mut [f64],
+    ldb: usize,
+    nrhs: usize,
+    first: usize,
+    pack: &mut [f64],
+) {
+    debug_assert!(pack.len() >= pack_len(0, nrhs) && first <= n);
+    let (pack, apack) = pack.split_at_mut(packed_b_len(PANEL, nrhs));
     let mut kend = n;
-    while kend > 0 {
-        let nb = PANEL.min(kend);
+    while kend > first {
+        let nb = PANEL.min(kend - first);
         let k0 = kend - nb;
         for r in 0..nrhs {
-            let col = &mut b[r * ldb..r * ldb + n];
+            pack_b_column(pack, nb, r, &b[r * ldb + k0..r * ldb + kend]);
+        }
+        pad_b(pack, nb, nrhs);
+        if first > 0 {
+            gemm_packed(
+                -1.0,
+                first,
+                nb,
+                nrhs,
+                &lu[k0 * ld..],
+                ld,
+                pack,
+                b,
+                ldb,
+                apack,
+            );
+        }
+        kend = k0;
+    }
+    upper_solve(lu, ld, 0, first, b, ldb, nrhs, pack, apack);
+}
+
+/// Backward substitution `U x = y` for rows `lo..hi`, blocks from the last: the rows from `hi`
+/// on are solved and have entered every row below `hi` already; each block's triangle, then its
+/// product into the rows from `lo` to the block (the rows below `lo` are left alone).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn upper_solve(
+    lu: &[f64],
+    ld: usize,
+    lo: usize,
+    hi: usize,
+    b: &mut [f64],
+    ldb: usize,
+    nrhs: usize,
+    pack: &mut [f64],
+    apack: &mut [f64],
+) {
+    let mut kend = hi;
+    while kend > lo {
+        let nb = PANEL.min(kend - lo);
+        let k0 = kend - nb;
+        for r in 0..nrhs {
+            let col = &mut b[r * ldb..r * ldb + hi];
             for k in (k0..kend).rev() {
                 col[k] /= lu[k * ld + k];
                 let v = col[k];
@@ -624,8 +692,19 @@ pub(crate) fn lu_solve(
             pack_b_column(pack, nb, r, &col[k0..kend]);
         }
         pad_b(pack, nb, nrhs);
-        if k0 > 0 {
-            gemm_packed(-1.0, k0, nb, nrhs, &lu[k0 * ld..], ld, pack, b, ldb, apack);
+        if k0 > lo {
+            gemm_packed(
+                -1.0,
+                k0 - lo,
+                nb,
+                nrhs,
+                &lu[k0 * ld + lo..],
+                ld,
+                pack,
+                &mut b[lo..],
+                ldb,
+                apack,
+            );
         }
         kend = k0;
     }
@@ -676,7 +755,7 @@ mod tests {
             let mut piv = vec![0; n];
             let mut pack = vec![0.0; pack_len(n, nrhs)];
             assert!(lu_factor(&mut a, ld, n, &mut piv, &mut pack).is_none());
-            lu_solve(&a, ld, n, &piv, &mut b, ldb, nrhs, &mut pack);
+            lu_solve(&a, ld, n, &piv, &mut b, ldb, nrhs, 0, &mut pack);
             let mut err: f64 = 0.0;
             for r in 0..nrhs {
                 for i in 0..n {
@@ -826,8 +905,8 @@ mod tests {
         let mut dense = sparse.clone();
         dense.extend((0..ld).map(|_| rnd(&mut s)));
         let b0 = sparse.clone();
-        lu_solve(&a, ld, n, &piv, &mut sparse, ld, nrhs, &mut pack);
-        lu_solve(&a, ld, n, &piv, &mut dense, ld, nrhs + 1, &mut pack);
+        lu_solve(&a, ld, n, &piv, &mut sparse, ld, nrhs, 0, &mut pack);
+        lu_solve(&a, ld, n, &piv, &mut dense, ld, nrhs + 1, 0, &mut pack);
         assert_eq!(sparse[..], dense[..ld * nrhs]);
         let mut err: f64 = 0.0;
         for j in 0..nrhs {
@@ -837,6 +916,57 @@ mod tests {
             }
         }
         assert!(err < 1e-10, "{err}");
+    }
+
+    /// A solve for the unknowns from `first` on gives exactly the full solve's rows there (the
+    /// same operations: the blocks of the backward sweep are cut from the last row, and rows
+    /// below `first` only receive), at a first row inside a block, on a block boundary and at
+    /// 0 and `n`; `lu_solve_rest` then completes the rows below to the full solution (the same
+    /// numbers up to the rounding of a different grouping of the sums: within 1e-13).
+    #[test]
+    fn a_solve_from_a_first_unknown_is_the_tail_of_the_full_solve() {
+        let mut s = 777u64;
+        let n = 300;
+        let ld = n + 2;
+        let nrhs = 9;
+        let mut a = vec![0.0; ld * n];
+        for v in a.iter_mut() {
+            *v = rnd(&mut s);
+        }
+        let mut piv = vec![0; n];
+        let mut pack = vec![0.0; pack_len(n, nrhs)];
+        assert!(lu_factor(&mut a, ld, n, &mut piv, &mut pack).is_none());
+        // Unit right-hand sides in the last rows (as the read-out equations of the solver's
+        // S), and one dense one.
+        let mut b0 = vec![0.0; ld * nrhs];
+        for j in 0..nrhs - 1 {
+            b0[j * ld + n - nrhs + 1 + j] = 1.0 + j as f64;
+        }
+        for i in 0..n {
+            b0[(nrhs - 1) * ld + i] = rnd(&mut s);
+        }
+        let mut full = b0.clone();
+        lu_solve(&a, ld, n, &piv, &mut full, ld, nrhs, 0, &mut pack);
+        let scale = full.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        for first in [0, 1, 40, n - 2 * PANEL, n - 130, n - 9, n] {
+            let mut part = b0.clone();
+            lu_solve(&a, ld, n, &piv, &mut part, ld, nrhs, first, &mut pack);
+            for j in 0..nrhs {
+                assert_eq!(
+                    part[j * ld + first..j * ld + n],
+                    full[j * ld + first..j * ld + n],
+                    "first {first}"
+                );
+            }
+            lu_solve_rest(&a, ld, n, &mut part, ld, nrhs, first, &mut pack);
+            let mut err: f64 = 0.0;
+            for j in 0..nrhs {
+                for i in 0..n {
+                    err = err.max((part[j * ld + i] - full[j * ld + i]).abs());
+                }
+            }
+            assert!(err <= 1e-13 * scale, "first {first}: {err} of {scale}");
+        }
     }
 
     /// A zero column past the first panel is reported, from inside the recursive panel.

@@ -29,8 +29,9 @@
 //!   interactions only through low orders.
 //! * **Solver**: the high orders of discs in near contact are condensed cluster by cluster onto
 //!   the low orders (Schur complement), then one dense LU of the low-order system for the 3N
-//!   rigid motions. Workspaces are allocated in `new`; [`SpectralStokes::resistance`] allocates
-//!   nothing.
+//!   rigid motions, with the unknowns that R reads and their equations ordered last, so that
+//!   the solve touches only the last rows of the factors. Workspaces are allocated in `new`;
+//!   [`SpectralStokes::resistance`] allocates nothing.
 
 // Index loops over coefficient arrays mirror the equations (c_m, d_m, alpha_n, ...).
 #![allow(clippy::needless_range_loop)]
@@ -44,7 +45,7 @@ mod system;
 use crate::error::{Error, Result};
 use crate::stats::SolveStats;
 use boxbasis::{BoxBasis, BoxBasisSize, BoxOperator, WALLS};
-use dense::{gemm_add, lu_factor, lu_solve, pack_len};
+use dense::{gemm_add, lu_factor, lu_solve, lu_solve_rest, pack_len};
 use goursat::{
     interior_circle, l2l, m2m, regular_field, singular_field, wall_image, wall_image_mode, Frame,
     Wall, C64,
@@ -213,7 +214,17 @@ pub struct SpectralStokes {
     // Workspaces.
     s: Vec<f64>,
     s_piv: Vec<usize>,
+    /// The place of each low unknown (and of its equation) in the solve order of S, read-out
+    /// unknowns last (see [`Self::readout_last`]), and its inverse.
+    solve_position: Vec<usize>,
+    solve_source: Vec<usize>,
+    /// Scratch of the permutation: the read-out columns, and one column.
+    readout_columns: Vec<f64>,
+    column: Vec<f64>,
+    /// The right-hand sides of the 3N rigid motions, then their solutions in the solve order:
+    /// the read-out rows after every `resistance`, all rows once `full_solution` is set.
     rhs: Vec<f64>,
+    full_solution: bool,
     h: Vec<f64>,
     h_piv: Vec<usize>,
     /// Scratch of the blocked LU and triangular solves.
@@ -461,7 +472,12 @@ impl SpectralStokes {
             capped: false,
             s: vec![0.0; max_low * max_low],
             s_piv: vec![0; max_low],
+            solve_position: vec![0; max_low],
+            solve_source: vec![0; max_low],
+            readout_columns: vec![0.0; 3 * nd * max_low],
+            column: vec![0.0; max_low],
             rhs: vec![0.0; max_low * 3 * nd],
+            full_solution: false,
             h: vec![0.0; max_high * max_high],
             h_piv: vec![0; max_high],
             pack: vec![0.0; pack_len(max_low.max(max_high), 3 * nd)],
@@ -1082,6 +1098,7 @@ impl SpectralStokes {
                     &mut self.x[xo..xo + hc * lc],
                     hc,
                     lc,
+                    0,
                     &mut self.pack,
                 );
                 dense::gemm_sub(
@@ -1123,14 +1140,19 @@ impl SpectralStokes {
             ContainerOp::Circle(_) => self.add_circle(),
         }
         tick(3);
-        // Right-hand sides: the 3N unit rigid motions.
+        // The read-out unknowns and their equations last; the right-hand sides of the 3N unit
+        // rigid motions are nonzero only in those equations (eq. F7: the rigid velocity enters
+        // the no-slip condition of modes 0 and 1), in disc order, so that the forward sweep
+        // skips every panel before them and the backward one stops after them: R is read from
+        // the inverse of the Schur complement of the other unknowns, without their solution.
+        self.readout_last();
         let nr = 3 * nd;
+        let first = nl - nr;
         self.rhs[..ld * nr].iter_mut().for_each(|v| *v = 0.0);
         for i in 0..nd {
-            let off = self.low_off[i];
-            self.rhs[3 * i * ld + off] = 1.0;
-            self.rhs[(3 * i + 1) * ld + off + 1] = 1.0;
-            self.rhs[(3 * i + 2) * ld + off + disc_index(self.q[i], 2, 1, 1)] = self.radii[i];
+            self.rhs[3 * i * ld + first + 3 * i] = 1.0;
+            self.rhs[(3 * i + 1) * ld + first + 3 * i + 1] = 1.0;
+            self.rhs[(3 * i + 2) * ld + first + 3 * i + 2] = self.radii[i];
         }
         if let Some(col) = lu_factor(&mut self.s, ld, nl, &mut self.s_piv, &mut self.pack) {
             return Err(Error::Solver(format!(
@@ -1145,15 +1167,17 @@ impl SpectralStokes {
             &mut self.rhs,
             ld,
             nr,
+            first,
             &mut self.pack,
         );
+        self.full_solution = false;
+        // Eq. F3.
         for col in 0..nr {
             for i in 0..nd {
-                let off = col * ld + self.low_off[i];
+                let off = col * ld + first + 3 * i;
                 out[(3 * i, col)] = -8.0 * PI * self.rhs[off];
                 out[(3 * i + 1, col)] = -8.0 * PI * self.rhs[off + 1];
-                out[(3 * i + 2, col)] =
-                    4.0 * PI * self.radii[i] * self.rhs[off + disc_index(self.q[i], 2, 1, 1)];
+                out[(3 * i + 2, col)] = 4.0 * PI * self.radii[i] * self.rhs[off + 2];
             }
         }
         tick(4);
@@ -1166,6 +1190,57 @@ impl SpectralStokes {
             iterations: 0,
             relative_residual: 0.0,
         })
+    }
+
+    /// Moves the 3N read-out unknowns of R (`A` and `Im beta_1` of every disc, eq. F3) and
+    /// their equations (the same indices: S is square in one layout) to the end of S, in disc
+    /// order, by a symmetric permutation that keeps the order of the others and the diagonal;
+    /// records the permutation in `solve_position` and `solve_source`. In place, column by
+    /// column: the read-out columns aside, then every other column to its place (never after
+    /// its old one, and every place before it is free by then).
+    fn readout_last(&mut self) {
+        let nd = self.centers.len();
+        let (nl, ld) = (self.n_low, self.max_low);
+        let first = nl - 3 * nd;
+        self.solve_position[..nl]
+            .iter_mut()
+            .for_each(|v| *v = usize::MAX);
+        for i in 0..nd {
+            let off = self.low_off[i];
+            for (t, local) in [0, 1, disc_index(self.q[i], 2, 1, 1)]
+                .into_iter()
+                .enumerate()
+            {
+                self.solve_position[off + local] = first + 3 * i + t;
+            }
+        }
+        let mut next = 0;
+        for r in 0..nl {
+            if self.solve_position[r] == usize::MAX {
+                self.solve_position[r] = next;
+                next += 1;
+            }
+            self.solve_source[self.solve_position[r]] = r;
+        }
+        let (s, src) = (&mut self.s, &self.solve_source[..nl]);
+        for (t, &c) in src[first..].iter().enumerate() {
+            let column = &s[c * ld..c * ld + nl];
+            let dst = &mut self.readout_columns[t * ld..t * ld + nl];
+            for (d, &r) in dst.iter_mut().zip(src) {
+                *d = column[r];
+            }
+        }
+        for (place, &c) in src[..first].iter().enumerate() {
+            let column = &s[c * ld..c * ld + nl];
+            for (d, &r) in self.column[..nl].iter_mut().zip(src) {
+                *d = column[r];
+            }
+            s[place * ld..place * ld + nl].copy_from_slice(&self.column[..nl]);
+        }
+        for t in 0..3 * nd {
+            s[(first + t) * ld..(first + t) * ld + nl]
+                .copy_from_slice(&self.readout_columns[t * ld..t * ld + nl]);
+        }
     }
 
     fn cluster_start_of(&self, cl: usize) -> usize {
@@ -1514,6 +1589,12 @@ impl SpectralStokes {
         }
     }
 
+    /// Unknowns of the dense low-order system of the last [`SpectralStokes::resistance`] (its LU
+    /// is most of the cost of many discs; `docs/spectral-flow.md`, "Solver").
+    pub fn low_unknowns(&self) -> usize {
+        self.n_low
+    }
+
     /// Whether the last configuration needed more unknowns than the workspaces preallocated in
     /// [`SpectralStokes::new`] hold (a near-contact cluster of many discs), so that some orders
     /// were lowered below what the tolerance asks for.
@@ -1533,10 +1614,26 @@ impl SpectralStokes {
         self.overrides.order = order;
     }
 
-    /// The full coefficients of every disc for the rigid motions `v` into `self.coef`.
+    /// The full coefficients of every disc for the rigid motions `v` into `self.coef`; completes
+    /// the solve of the 3N rigid motions to every low unknown first (`resistance` solves only
+    /// for the read-out ones).
     fn coefficients(&mut self, v: &[f64]) {
         let nd = self.centers.len();
         let ld = self.max_low;
+        if !self.full_solution {
+            let (nl, nr) = (self.n_low, 3 * nd);
+            lu_solve_rest(
+                &self.s,
+                ld,
+                nl,
+                &mut self.rhs,
+                ld,
+                nr,
+                nl - nr,
+                &mut self.pack,
+            );
+            self.full_solution = true;
+        }
         let pmax = self.options.max_order;
         for j in 0..nd {
             let (p, q) = (self.p[j], self.q[j]);
@@ -1544,7 +1641,7 @@ impl SpectralStokes {
             for i in 0..disc_size(p) {
                 let (kind, n, comp) = disc_slot(p, i);
                 self.coef[base + i] = if kind == 0 || n <= q {
-                    let r = self.low_off[j] + disc_index(q, kind, n, comp);
+                    let r = self.solve_position[self.low_off[j] + disc_index(q, kind, n, comp)];
                     (0..3 * nd).map(|c| self.rhs[c * ld + r] * v[c]).sum()
                 } else {
                     // x_h = -X x_l of the disc's cluster.
@@ -1555,9 +1652,8 @@ impl SpectralStokes {
                     let xo = self.x_off[cl];
                     let mut s = 0.0;
                     for lcol in 0..lc {
-                        let xl: f64 = (0..3 * nd)
-                            .map(|c| self.rhs[c * ld + l0 + lcol] * v[c])
-                            .sum();
+                        let r = self.solve_position[l0 + lcol];
+                        let xl: f64 = (0..3 * nd).map(|c| self.rhs[c * ld + r] * v[c]).sum();
                         s -= self.x[xo + lcol * hc + hr] * xl;
                     }
                     s

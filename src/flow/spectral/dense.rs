@@ -16,7 +16,9 @@
 //!   trailing update through the packed kernel; the triangular solves by blocks of
 //!   [`PANEL`] rows, also through it, for all right-hand sides at once (one pass over the factors
 //!   instead of one per right-hand side), the forward sweep skipping the right-hand sides that
-//!   are still zero above the block (a rigid motion's is nonzero only in its own disc's rows).
+//!   are still zero above the block (a rigid motion's is nonzero only in one read-out equation,
+//!   which the solver orders last) and the backward sweep stopping at the first unknown asked
+//!   for (the solver asks only for the read-out ones).
 //!
 //! The product kernels, the factorisation and the solves are compiled for the baseline
 //! instruction set, for AVX2 and for AVX-512 (F and VL), chosen at run time (`multiversion`, no

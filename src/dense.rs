@@ -1,5 +1,6 @@
 //! Small dense kernels shared by the solvers (the exact coarsest-level solves of the electric
-//! and Stokes multigrids).
+//! and Stokes multigrids, the dot product of the Stokes Krylov solver and of the spectral box
+//! correction's least-squares set-up).
 
 use std::ops::{Div, Mul, Sub};
 
@@ -37,6 +38,30 @@ where
     }
 }
 
+/// `a . b` over the first `min(a.len(), b.len())` entries, in eight interleaved partial sums (a
+/// fixed order, so the same bits on every run): a single running sum is bound by the latency of
+/// the floating-point add (one element per 4 cycles), eight independent ones by memory bandwidth.
+/// Compiled for the baseline and for AVX2 without FMA (`multiversion`): each partial sum takes
+/// the same multiplies and adds in the same order in both copies, so both give the same bits.
+#[multiversion::multiversion(targets("x86_64+avx2"))]
+pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut acc = [0.0; 8];
+    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for l in 0..8 {
+            acc[l] += x[l] * y[l];
+        }
+    }
+    let mut tail = 0.0;
+    for (x, y) in ra.iter().zip(rb) {
+        tail += x * y;
+    }
+    ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7])) + tail
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -59,6 +84,22 @@ mod tests {
         lu_solve_in_place(&lu, &pivots, &mut x);
         for (got, want) in x.iter().zip(&x_true) {
             assert!((got - want).abs() < 1e-15, "{x:?}");
+        }
+    }
+
+    /// Integer-valued entries make every partial sum exact, so the result is the exact dot
+    /// product whatever the grouping: lengths below, at and above the eight lanes, and unequal
+    /// lengths (the shorter counts).
+    #[test]
+    fn dot_is_the_exact_sum_on_integers() {
+        for n in [0, 1, 7, 8, 9, 16, 23] {
+            let a: Vec<f64> = (0..n).map(|i| (i as f64) - 3.0).collect();
+            let b: Vec<f64> = (0..n + 2).map(|i| 2.0 * i as f64 + 1.0).collect();
+            let exact: f64 = (0..n)
+                .map(|i| ((i as f64) - 3.0) * (2.0 * i as f64 + 1.0))
+                .sum();
+            assert_eq!(dot(&a, &b), exact, "n {n}");
+            assert_eq!(dot(&b, &a), exact, "n {n}");
         }
     }
 }

@@ -6,6 +6,7 @@
 
 use super::level::{prolong_add, residual_restrict, Body, Level, FREE};
 use super::{HydrodynamicLoad, RigidMotion};
+use crate::dense::dot;
 use crate::error::{Error, Result};
 use crate::geometry::Circle;
 use crate::grid::Grid;
@@ -1233,26 +1234,6 @@ fn zero_fixed(level: &Level, x: &mut [f64]) {
             x[oq + c] = 0.0;
         }
     }
-}
-
-/// `a . b` with eight independent partial sums (a fixed order, so bit-reproducible): a single
-/// running sum is bound by the latency of the floating-point add (one element per 4 cycles), the
-/// eight lanes by memory bandwidth.
-#[inline]
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    debug_assert_eq!(a.len(), b.len());
-    let mut acc = [0.0; 8];
-    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
-    let (ra, rb) = (ca.remainder(), cb.remainder());
-    for (x, y) in ca.zip(cb) {
-        for l in 0..8 {
-            acc[l] += x[l] * y[l];
-        }
-    }
-    for (l, (x, y)) in ra.iter().zip(rb).enumerate() {
-        acc[l] += x * y;
-    }
-    ((acc[0] + acc[4]) + (acc[2] + acc[6])) + ((acc[1] + acc[5]) + (acc[3] + acc[7]))
 }
 
 #[inline]

@@ -20,6 +20,7 @@
 //! allocates nothing (it happens inside a time step, on the first use of a basis level).
 
 use super::dense::{gemm_add, gemm_sub};
+use crate::dense::dot;
 
 /// Panel width of the blocked QR (columns per block reflector).
 const PANEL: usize = 32;
@@ -31,31 +32,7 @@ const PANEL: usize = 32;
 /// 20), but 8 give it to 0.3 %; a fixed count keeps the result bit-reproducible.
 const POWER_ITERATIONS: usize = 8;
 
-/// `sum a_i b_i` in eight interleaved partial sums (a fixed order, so the same bits on every
-/// run): independent additions that the compiler vectorises, where one running sum would wait
-/// for each add's latency (the panel factorisation is made of these). Compiled for the baseline
-/// and for AVX2 without FMA as the product kernel (`dense.rs`): each partial sum takes the same
-/// multiplies and adds in the same order in both copies, so both give the same bits.
-#[multiversion::multiversion(targets("x86_64+avx2"))]
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let n = a.len().min(b.len());
-    let (a, b) = (&a[..n], &b[..n]);
-    let mut acc = [0.0; 8];
-    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
-    let (ra, rb) = (ca.remainder(), cb.remainder());
-    for (x, y) in ca.zip(cb) {
-        for l in 0..8 {
-            acc[l] += x[l] * y[l];
-        }
-    }
-    let mut tail = 0.0;
-    for (x, y) in ra.iter().zip(rb) {
-        tail += x * y;
-    }
-    ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7])) + tail
-}
-
-/// `y -= alpha x` (the same copies as [`dot`]; element by element, so the same bits).
+/// `y -= alpha x` (the same copies as [`dot`](crate::dense::dot); element by element, so the same bits).
 #[multiversion::multiversion(targets("x86_64+avx2"))]
 fn sub_scaled(alpha: f64, x: &[f64], y: &mut [f64]) {
     for (b, a) in y.iter_mut().zip(x) {

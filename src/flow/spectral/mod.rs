@@ -306,6 +306,20 @@ fn qbox_bound(tol: f64) -> usize {
     (tol.ln() / (1.0 / CORNER_RADII).ln()).ceil() as usize + 2
 }
 
+/// Factorises a box level's least-squares operator unless it is built already (in the storage of
+/// `new`, on first use or from [`SpectralStokes::build_box_operators`]; the same bits either way).
+fn build_operator(op: &mut BoxOperator, lsq: &mut LsqWorkspace, level: usize) -> Result<()> {
+    if op.is_built() {
+        return Ok(());
+    }
+    op.build(lsq).map_err(|e| {
+        Error::Solver(format!(
+            "box correction: the least-squares operator of basis level {level} could not be \
+             built ({e:?})"
+        ))
+    })
+}
+
 /// Order for a convergence factor `rho` (eq. F14):
 /// `p = ceil((ln(tol / C0) + 4 ln(1 - rho)) / (2 ln rho))`.
 fn order_for(rho: f64, tol: f64) -> usize {
@@ -1002,14 +1016,7 @@ impl SpectralStokes {
     pub fn build_box_operators(&mut self) -> Result<()> {
         if let ContainerOp::Box(b) = &mut self.op {
             for (l, op) in b.operators.iter_mut().enumerate() {
-                if !op.is_built() {
-                    op.build(&mut b.lsq).map_err(|e| {
-                        Error::Solver(format!(
-                            "box correction: the least-squares operator of basis level {l} \
-                             could not be built ({e:?})"
-                        ))
-                    })?;
-                }
+                build_operator(op, &mut b.lsq, l)?;
             }
         }
         Ok(())
@@ -1389,14 +1396,7 @@ impl SpectralStokes {
             // -pinv E: the box coefficients are beta = (-pinv E) x. The level's operator is
             // factorised here on its first use (in storage of `new`; the same bits whenever).
             let op = &mut bops.operators[operator_of(lv)];
-            if !op.is_built() {
-                op.build(&mut bops.lsq).map_err(|e| {
-                    Error::Solver(format!(
-                        "box correction: the least-squares operator of basis level {lv} \
-                         could not be built ({e:?})"
-                    ))
-                })?;
-            }
+            build_operator(op, &mut bops.lsq, lv)?;
             let g = &mut self.g_buf[lv];
             g[..nb * cols].iter_mut().for_each(|v| *v = 0.0);
             dense::gemm_sub(

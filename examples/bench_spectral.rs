@@ -1,10 +1,14 @@
 //! The `"spectral"` fidelity against `"dns"`, in one process (issue 12's benchmark):
 //!
-//! 1. one configuration: the DEP loads plus the grand resistance matrix, through the fidelity
-//!    interface (`acdep::fidelity::Model`), for 2, 8, 16 and 64 particles in random layouts (gaps
-//!    of at least 0.5a between particles and to the walls, area fraction about 10 %), the per-case
-//!    set-up separately; `"dns"` at 16 cells per radius for 2 and 8 particles;
-//! 2. the default case's whole run (0.5 s simulated) in both fidelities, wall and thread CPU
+//! 1. one configuration: the DEP loads plus the grand resistance matrix, and the DEP loads plus
+//!    the velocities by the direct mobility solve, through the fidelity interface
+//!    (`acdep::fidelity::Model`), for 2, 8, 16 and 64 particles in random layouts (gaps of at
+//!    least 0.5a between particles and to the walls, area fraction about 10 %), the per-case
+//!    set-up separately, with the growth of each with N; `"dns"` at 16 cells per radius for 2
+//!    and 8 particles;
+//! 2. the first steps of a run of the same layouts with `[solver] mobility = "resistance"` and
+//!    `"direct"` (thread CPU per step);
+//! 3. the default case's whole run (0.5 s simulated) in both fidelities, wall and thread CPU
 //!    time, with the set-up (`Simulation::new`) apart.
 //!
 //! Times are wall-clock medians and, for the one-configuration rows, also the minimum thread CPU
@@ -14,7 +18,7 @@
 //! `cargo run --release --example bench_spectral` (about a minute on 2 idle cores, most of it the
 //! `"dns"` run); `-- --quick` leaves out the `"dns"` whole run.
 
-use acdep::config::Fidelity;
+use acdep::config::{Fidelity, MobilitySolve};
 use acdep::fidelity::{self, MaterialResponse, Model};
 use acdep::geometry::Circle;
 use acdep::particles::ContactModel;
@@ -89,6 +93,9 @@ struct ConfigurationTime {
     /// Minimum thread CPU time of the loads and of loads + resistance.
     loads_cpu: f64,
     total_cpu: f64,
+    /// Loads + the direct mobility solve (`Model::mobility`, `"spectral"` only): median wall
+    /// time and minimum thread CPU time.
+    mobility: Option<(f64, f64)>,
 }
 
 /// Set-up time and the times of one configuration (DEP loads + resistance) over `reps`.
@@ -125,8 +132,10 @@ fn configuration_time(case: &Case, reps: usize) -> ConfigurationTime {
     let setup = t0.elapsed().as_secs_f64();
     let mut loads = vec![Vector3::zeros(); n];
     let mut r = DMatrix::zeros(3 * n, 3 * n);
-    let (mut electric, mut total) = (Vec::new(), Vec::new());
-    let (mut electric_cpu, mut total_cpu) = (f64::INFINITY, f64::INFINITY);
+    let mut velocities = vec![Vector3::zeros(); n];
+    let (mut electric, mut total, mut mobility) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut electric_cpu, mut total_cpu, mut mobility_cpu) =
+        (f64::INFINITY, f64::INFINITY, f64::INFINITY);
     for _ in 0..reps {
         let response = MaterialResponse {
             frequency: f,
@@ -144,7 +153,28 @@ fn configuration_time(case: &Case, reps: usize) -> ConfigurationTime {
         total.push((t2 - t0).as_secs_f64());
         electric_cpu = electric_cpu.min(c1 - c0);
         total_cpu = total_cpu.min(c2 - c0);
+        // The same configuration again, its velocities by the direct mobility solve instead
+        // (the loads are evaluated again, so that both totals include them).
+        let response = MaterialResponse {
+            frequency: f,
+            cm: &cm,
+            permittivity_ratio: &ratio,
+        };
+        let (t0, c0) = (Instant::now(), cpu());
+        model
+            .dep_loads(&circles, response, &mut loads)
+            .expect("loads");
+        if let Some(solved) = model.mobility(&circles, &loads, &mut velocities) {
+            solved.expect("mobility");
+            mobility.push((t0.elapsed().as_secs_f64(), cpu() - c0));
+        }
     }
+    let mobility = (!mobility.is_empty()).then(|| {
+        mobility_cpu = mobility.iter().map(|m| m.1).fold(mobility_cpu, f64::min);
+        let mut wall: Vec<f64> = mobility.iter().map(|m| m.0).collect();
+        wall.sort_by(f64::total_cmp);
+        (wall[wall.len() / 2], mobility_cpu)
+    });
     let median = |v: &mut Vec<f64>| {
         v.sort_by(f64::total_cmp);
         v[v.len() / 2]
@@ -155,6 +185,7 @@ fn configuration_time(case: &Case, reps: usize) -> ConfigurationTime {
         total: median(&mut total),
         loads_cpu: electric_cpu,
         total_cpu,
+        mobility,
     }
 }
 
@@ -187,30 +218,33 @@ fn whole_run(fidelity: Fidelity) -> WholeRun {
 fn main() {
     let quick = std::env::args().any(|a| a == "--quick");
     println!(
-        "One configuration (DEP loads + grand resistance): wall time, median of repeats, and \
-         thread CPU time, minimum of repeats (ms)"
+        "One configuration (DEP loads + grand resistance, or DEP loads + direct mobility solve): \
+         wall time, median of repeats, and thread CPU time, minimum of repeats (ms)"
     );
-    println!("| fidelity | particles | set-up (ms) | loads (ms) | loads + resistance (ms) | loads CPU (ms) | loads + resistance CPU (ms) |");
-    println!("|---|---|---|---|---|---|---|");
+    println!("| fidelity | particles | set-up (ms) | loads (ms) | loads + resistance (ms) | loads + mobility (ms) | loads CPU (ms) | loads + resistance CPU (ms) | loads + mobility CPU (ms) |");
+    println!("|---|---|---|---|---|---|---|---|---|");
     let mut spectral = Vec::new();
     for n in [2usize, 8, 16, 64] {
         let reps = if n <= 16 { 21 } else { 5 };
         let t = configuration_time(&case(n, Fidelity::Spectral), reps);
-        spectral.push((n, t.total, t.total_cpu));
+        let (mobility, mobility_cpu) = t.mobility.expect("spectral has a mobility solve");
+        spectral.push((n, t.total, t.total_cpu, mobility_cpu));
         println!(
-            "| spectral | {n} | {:.1} | {:.3} | {:.3} | {:.3} | {:.3} |",
+            "| spectral | {n} | {:.1} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} |",
             1e3 * t.setup,
             1e3 * t.loads,
             1e3 * t.total,
+            1e3 * mobility,
             1e3 * t.loads_cpu,
-            1e3 * t.total_cpu
+            1e3 * t.total_cpu,
+            1e3 * mobility_cpu,
         );
     }
     for n in [2usize, 8] {
         let t = configuration_time(&case(n, Fidelity::Dns), 3);
-        let row = spectral.iter().find(|(m, _, _)| *m == n).expect("row");
+        let row = spectral.iter().find(|r| r.0 == n).expect("row");
         println!(
-            "| dns 16 cpr | {n} | {:.1} | {:.1} | {:.1} (x{:.0} spectral) | {:.1} | {:.1} (x{:.0} spectral) |",
+            "| dns 16 cpr | {n} | {:.1} | {:.1} | {:.1} (x{:.0} spectral) | - | {:.1} | {:.1} (x{:.0} spectral) | - |",
             1e3 * t.setup,
             1e3 * t.loads,
             1e3 * t.total,
@@ -220,19 +254,56 @@ fn main() {
             t.total_cpu / row.2
         );
     }
-    let growth = |a: usize, b: usize| {
-        let (ta, tb) = (spectral[a].2, spectral[b].2);
-        (
-            tb / ta,
-            (tb / ta).ln() / (spectral[b].0 as f64 / spectral[a].0 as f64).ln(),
-        )
+    let growth = |a: usize, b: usize, time: fn(&(usize, f64, f64, f64)) -> f64| {
+        let (ta, tb) = (time(&spectral[a]), time(&spectral[b]));
+        let ratio = tb / ta;
+        let exponent = ratio.ln() / (spectral[b].0 as f64 / spectral[a].0 as f64).ln();
+        format!("x{ratio:.1} (N^{exponent:.2})")
     };
-    let (g816, e816) = growth(1, 2);
-    let (g1664, e1664) = growth(2, 3);
+    for (label, time) in [
+        (
+            "loads + resistance",
+            (|r| r.2) as fn(&(usize, f64, f64, f64)) -> f64,
+        ),
+        ("loads + mobility", |r| r.3),
+    ] {
+        println!(
+            "\nGrowth of the CPU time of {label}: 2 -> 64 particles {}, 8 -> 16 {}, 16 -> 64 {} \
+             (quadratic: x16; the layouts' box grows with N)",
+            growth(0, 3, time),
+            growth(1, 2, time),
+            growth(2, 3, time),
+        );
+    }
     println!(
-        "\nGrowth of the CPU time: 8 -> 16 particles x{g816:.1} (N^{e816:.2}), 16 -> 64 x{g1664:.1} \
-         (N^{e1664:.2}; quadratic: x16; the layouts' box grows with N)"
+        "\nSteps of the dynamics, [solver] mobility = \"resistance\" (the matrix computed, reused \
+         and extrapolated) against \"direct\", the same random layouts: thread CPU time per step \
+         after the set-up (ms), over the first steps"
     );
+    println!("| particles | steps | resistance (ms per step) | direct (ms per step) | resistance / direct |");
+    println!("|---|---|---|---|---|");
+    for (n, steps) in [(2usize, 125), (8, 40), (16, 40), (64, 10)] {
+        let per_step = |mobility: MobilitySolve| {
+            let mut cfg = case(n, Fidelity::Spectral).config().clone();
+            cfg.solver.mobility = mobility;
+            let mut sim = Simulation::new(Case::new(cfg).expect("valid")).expect("case");
+            let c0 = cpu();
+            for _ in 0..steps {
+                sim.step().expect("step");
+            }
+            (cpu() - c0) / steps as f64
+        };
+        let (r, d) = (
+            per_step(MobilitySolve::Resistance),
+            per_step(MobilitySolve::Direct),
+        );
+        println!(
+            "| {n} | {steps} | {:.2} | {:.2} | {:.2} |",
+            1e3 * r,
+            1e3 * d,
+            r / d
+        );
+    }
     println!(
         "\nDefault case, 0.5 s simulated, whole run (s): wall and thread CPU, set-up \
          (Simulation::new) included"

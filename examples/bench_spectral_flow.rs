@@ -2,7 +2,8 @@
 //! the per-case set-up (`SpectralStokes::new`: the box bases and their pseudo-inverses) and one
 //! grand resistance matrix for the default pair in the 20a box and for 2, 8, 16 and 64 discs in
 //! random non-overlapping layouts (gaps >= 0.5a, square box of area fraction 0.15), with the
-//! split over the phases; and, in the same run, the immersed-boundary `StokesSolver::resistance`
+//! split over the phases, and one mobility solve (`SpectralStokes::mobility`: its time, GMRES
+//! iterations and difference from `R^-1 F`); and, in the same run, the immersed-boundary `StokesSolver::resistance`
 //! of the default pair at 16 cells per radius (the ratio).
 //!
 //! `cargo run --release --example bench_spectral_flow [repetitions]` (default 5; the minimum is
@@ -81,8 +82,35 @@ fn bench(label: &str, half: f64, centers: &[Vector2<f64>], reps: usize) -> f64 {
     }
     let max_order = s.orders().iter().max().copied().unwrap_or(0);
     let asym = (&r - r.transpose()).abs().max() / r.abs().max();
+    // One mobility solve for loads of every direction (force and torque of unit order, varying
+    // from disc to disc), against R^-1 of the same loads.
+    let loads: Vec<f64> = (0..3 * n)
+        .map(|i| ((i * 7 + 3) % 11) as f64 / 5.5 - 1.0)
+        .collect();
+    let reference = r
+        .clone()
+        .lu()
+        .solve(&nalgebra::DVector::from_column_slice(&loads))
+        .expect("R is regular");
+    let mut velocities = vec![0.0; 3 * n];
+    let (mut mob_best, mut gmres) = (f64::INFINITY, 0);
+    for _ in 0..reps {
+        let t = cpu();
+        let st = s
+            .mobility(centers, &loads, &mut velocities)
+            .expect("mobility");
+        mob_best = mob_best.min(cpu() - t);
+        gmres = st.iterations;
+    }
+    let scale = reference.amax();
+    let mob_err = velocities
+        .iter()
+        .zip(reference.iter())
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max)
+        / scale;
     println!(
-        "| {label} | {n} | {:.1} | {:.0} | {:.3} | {:.2} / {:.2} / {:.2} / {:.2} / {:.2} | {max_order} | {} | {asym:.1e} |",
+        "| {label} | {n} | {:.1} | {:.0} | {:.3} | {:.2} / {:.2} / {:.2} / {:.2} / {:.2} | {max_order} | {} | {asym:.1e} | {:.3} | {gmres} | {mob_err:.1e} |",
         2.0 * half,
         setup * 1e3,
         best * 1e3,
@@ -92,6 +120,7 @@ fn bench(label: &str, half: f64, centers: &[Vector2<f64>], reps: usize) -> f64 {
         phases[3] * 1e3,
         phases[4] * 1e3,
         s.low_unknowns(),
+        mob_best * 1e3,
     );
     best
 }
@@ -103,8 +132,8 @@ fn main() {
         .unwrap_or(5);
     println!("CPU times (ms); phases: plan + images / near clusters / far pairs / box correction / dense solve");
     println!();
-    println!("| case | N | box side (a) | set-up | resistance | phases | max order | low unknowns | asymmetry |");
-    println!("|---|---|---|---|---|---|---|---|---|");
+    println!("| case | N | box side (a) | set-up | resistance | phases | max order | low unknowns | asymmetry | mobility | GMRES iterations | mobility - R^-1 F |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
     let s45 = 0.5f64.sqrt();
     let pair = [
         Vector2::new(-1.5 * s45, -1.5 * s45),

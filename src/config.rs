@@ -293,6 +293,15 @@ pub struct SolverConfig {
     /// "Resistance update".
     #[serde(default, skip_serializing_if = "ResistanceUpdate::is_default")]
     pub resistance_update: ResistanceUpdate,
+    /// How the mobility phase turns the loads into velocities: through the grand resistance
+    /// matrix, computed, reused and extrapolated (`"resistance"`), or by the fidelity's own
+    /// solve for the velocities, with one right-hand side and without forming the matrix
+    /// (`"direct"`, `"spectral"` only: O(N^2) per evaluation where forming R is O(N^3); the
+    /// resistance is still formed for a configuration with active contacts, whose implicit step
+    /// needs it); `"auto"` (the default) is `"direct"` for `"spectral"` and `"resistance"`
+    /// otherwise. `docs/dynamics.md`, "Mobility".
+    #[serde(default, skip_serializing_if = "MobilitySolve::is_default")]
+    pub mobility: MobilitySolve,
     /// `"spectral"`: target relative error of the DEP loads and of the resistance matrix; the
     /// expansion order of every particle is chosen from it and its gaps (in
     /// [`MIN_SPECTRAL_TOLERANCE`, `MAX_SPECTRAL_TOLERANCE`]).
@@ -322,6 +331,35 @@ pub enum ResistanceUpdate {
 impl ResistanceUpdate {
     fn is_default(&self) -> bool {
         *self == ResistanceUpdate::default()
+    }
+}
+
+/// How the mobility phase solves `R V = F` (`[solver] mobility`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum MobilitySolve {
+    /// The fidelity's faster choice: `Direct` for `"spectral"` (measured faster from 2 particles
+    /// on, 2.3x at 64: `docs/dynamics.md`, "Mobility"), `Resistance` for the others.
+    #[default]
+    Auto,
+    /// Through the grand resistance matrix (computed, reused and extrapolated, then factorised).
+    Resistance,
+    /// By the fidelity's mobility solve for the velocities, without forming the matrix.
+    Direct,
+}
+
+impl MobilitySolve {
+    fn is_default(&self) -> bool {
+        *self == MobilitySolve::default()
+    }
+
+    /// Whether the velocities of `fidelity` come from its direct mobility solve.
+    pub fn is_direct_for(&self, fidelity: Fidelity) -> bool {
+        match self {
+            MobilitySolve::Auto => fidelity == Fidelity::Spectral,
+            MobilitySolve::Resistance => false,
+            MobilitySolve::Direct => true,
+        }
     }
 }
 
@@ -383,6 +421,7 @@ impl Default for SolverConfig {
             resistance_reuse_distance: None,
             resistance_reuse_gap_fraction: None,
             resistance_update: ResistanceUpdate::Quadratic,
+            mobility: MobilitySolve::Auto,
             spectral_tolerance: default_spectral_tolerance(),
             spectral_max_order: default_spectral_max_order(),
         }
@@ -719,6 +758,21 @@ impl Case {
                 f,
                 "fraction of the smallest gap",
             )?;
+        }
+        if s.mobility == MobilitySolve::Direct && config.model.fidelity != Fidelity::Spectral {
+            return Err(Error::config(
+                "solver.mobility",
+                format!(
+                    "\"direct\" is not accepted with fidelity = \"{}\": only \"spectral\" \
+                     has a solve for the velocities that does not form the resistance matrix \
+                     (use \"resistance\" or \"auto\")",
+                    match config.model.fidelity {
+                        Fidelity::Dns => "dns",
+                        Fidelity::Dipole => "dipole",
+                        Fidelity::Spectral => "spectral",
+                    }
+                ),
+            ));
         }
         if !(MIN_SPECTRAL_TOLERANCE..=MAX_SPECTRAL_TOLERANCE).contains(&s.spectral_tolerance) {
             return Err(Error::config(

@@ -1,7 +1,7 @@
 //! "No allocation inside a time step": a counting global allocator around `Simulation::step`,
 //! after the set-up (and, for `"dipole"`, after the drag-table nodes the run needs were computed).
 
-use acdep::config::Fidelity;
+use acdep::config::{Fidelity, MobilitySolve};
 use acdep::{Case, CaseConfig, Simulation};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
@@ -80,24 +80,32 @@ fn steps_do_not_allocate() {
 
     // "spectral" from the start, through the approach and into contact: expansion orders that
     // grow as the gap closes, near clusters, and the resistance both computed and estimated
-    // (its default reuse acts in contact).
-    let mut cfg = CaseConfig::default_case();
-    cfg.model.fidelity = Fidelity::Spectral;
-    let mut sim = Simulation::new(Case::new(cfg).unwrap()).unwrap();
-    let (mut total, mut recomputed, mut steps) = (0, 0, 0);
-    while sim.time() < 0.3 {
-        let (n, r) = allocations_in_steps(&mut sim, 64);
-        total += n;
-        recomputed += r;
-        steps += 64;
+    // (its default reuse acts in contact). With the default `[solver] mobility` ("auto": the
+    // direct mobility solve outside contact, then the resistance) and with the resistance
+    // throughout.
+    for mobility in [MobilitySolve::Auto, MobilitySolve::Resistance] {
+        let mut cfg = CaseConfig::default_case();
+        cfg.model.fidelity = Fidelity::Spectral;
+        cfg.solver.mobility = mobility;
+        let mut sim = Simulation::new(Case::new(cfg).unwrap()).unwrap();
+        let (mut total, mut recomputed, mut steps) = (0, 0, 0);
+        while sim.time() < 0.3 {
+            let (n, r) = allocations_in_steps(&mut sim, 64);
+            total += n;
+            recomputed += r;
+            steps += 64;
+        }
+        assert_eq!(
+            total, 0,
+            "spectral, {mobility:?}: {total} allocations in {steps} steps"
+        );
+        assert!(
+            recomputed >= 1 && recomputed < steps,
+            "spectral, {mobility:?}: {recomputed} of {steps} steps solved: both paths are wanted"
+        );
+        assert!(
+            sim.active_contacts() > 0,
+            "spectral: the pair should be in contact"
+        );
     }
-    assert_eq!(total, 0, "spectral: {total} allocations in {steps} steps");
-    assert!(
-        recomputed >= 1 && recomputed < steps,
-        "spectral: {recomputed} of {steps} steps computed the resistance: both paths are wanted"
-    );
-    assert!(
-        sim.active_contacts() > 0,
-        "spectral: the pair should be in contact"
-    );
 }

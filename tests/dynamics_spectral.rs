@@ -8,7 +8,7 @@
 
 mod common;
 
-use acdep::config::Fidelity;
+use acdep::config::{Fidelity, MobilitySolve};
 use acdep::{Case, CaseConfig, Simulation};
 
 /// `shared/reference/dynamics.md`: time from 45 to 85 degrees of the default case (s), and its
@@ -84,30 +84,117 @@ fn like_pairs_align_with_the_field_and_unlike_pairs_turn_perpendicular() {
 
 #[test]
 fn save_restore_and_clone_continue_bit_identically() {
-    let cfg = pair(PLUS, MINUS, 3.0, 45.0);
-    let mut a = Simulation::new(Case::new(cfg.clone()).unwrap()).unwrap();
-    for _ in 0..5 {
-        a.step().unwrap();
-    }
-    a.set_field(4e4, 2e5).unwrap();
-    a.step().unwrap();
-    let blob = a.save_state();
-    let mut b = Simulation::new(Case::new(cfg.clone()).unwrap()).unwrap();
-    b.restore_state(&blob).unwrap();
-    let mut c = a.clone();
-    for s in [&mut a, &mut b, &mut c] {
+    // Both mobility paths; the like pair at gap 0.3a comes into contact within the first steps,
+    // so that the direct path switches to the resistance one in the middle of the run.
+    for (cfg, mobility) in [
+        (pair(PLUS, MINUS, 3.0, 45.0), MobilitySolve::Auto),
+        (pair(PLUS, MINUS, 3.0, 45.0), MobilitySolve::Resistance),
+        (pair(PLUS, PLUS, 2.3, 30.0), MobilitySolve::Direct),
+    ] {
+        let mut cfg = cfg;
+        cfg.solver.mobility = mobility;
+        let mut a = Simulation::new(Case::new(cfg.clone()).unwrap()).unwrap();
         for _ in 0..5 {
-            s.step().unwrap();
+            a.step().unwrap();
         }
+        a.set_field(4e4, 2e5).unwrap();
+        a.step().unwrap();
+        let blob = a.save_state();
+        let mut b = Simulation::new(Case::new(cfg.clone()).unwrap()).unwrap();
+        b.restore_state(&blob).unwrap();
+        let mut c = a.clone();
+        for s in [&mut a, &mut b, &mut c] {
+            for _ in 0..25 {
+                s.step().unwrap();
+            }
+        }
+        assert_eq!(a.save_state(), b.save_state(), "{mobility:?}");
+        assert_eq!(a.save_state(), c.save_state(), "{mobility:?}");
+        assert_eq!(a.particles(), b.particles());
+        // Another fidelity's state is refused.
+        let mut dipole = cfg;
+        dipole.model.fidelity = Fidelity::Dipole;
+        dipole.solver.mobility = MobilitySolve::Auto;
+        let mut d = Simulation::new(Case::new(dipole).unwrap()).unwrap();
+        assert!(d.restore_state(&blob).is_err());
     }
-    assert_eq!(a.save_state(), b.save_state());
-    assert_eq!(a.save_state(), c.save_state());
-    assert_eq!(a.particles(), b.particles());
-    // Another fidelity's state is refused.
-    let mut dipole = cfg;
-    dipole.model.fidelity = Fidelity::Dipole;
-    let mut d = Simulation::new(Case::new(dipole).unwrap()).unwrap();
-    assert!(d.restore_state(&blob).is_err());
+}
+
+/// `[solver] mobility = "direct"` (the default for `"spectral"`) against the resistance path
+/// with the matrix computed at every evaluation: the velocities differ by the mobility solve's
+/// GMRES residual (1e-9) and by the symmetrisation of R (its defect, 7e-9 for the default pair),
+/// so the trajectories agree to about 1e-9 a. Measured: 2.5e-9 a for the default case over
+/// 0.5 s (in contact from about 0.08 s, where both paths factorise the same matrix) and 8.2e-9 a
+/// for a like pair that comes into contact at once; the time to 85 degrees (before contact)
+/// agrees to 6.4e-10 relative. The bounds are about 10 times those; the step's own error is
+/// 5e-4 a (`default_resistance_reuse_is_within_the_time_step_error`, halving the step).
+#[test]
+fn the_direct_mobility_solve_gives_the_trajectory_of_the_resistance_path() {
+    const TIMES: [f64; 5] = [0.05, 0.1, 0.15, 0.25, 0.5];
+    let a = CaseConfig::default_case().particles[0].radius;
+    let run = |mut cfg: CaseConfig, mobility: MobilitySolve| {
+        cfg.solver.mobility = mobility;
+        cfg.solver.resistance_reuse_distance = Some(0.0);
+        cfg.solver.resistance_reuse_gap_fraction = Some(0.0);
+        let mut sim = Simulation::new(Case::new(cfg).unwrap()).unwrap();
+        let (mut gmres, mut contact_steps) = (0, 0);
+        let states = TIMES.map(|t| {
+            sim.advance_to_with(t, |s, r| {
+                if s.active_contacts() == 0 {
+                    gmres += r.mobility.iterations;
+                } else {
+                    contact_steps += 1;
+                }
+            })
+            .unwrap();
+            sim.particles()
+                .iter()
+                .map(|p| (p.x / a, p.y / a))
+                .collect::<Vec<_>>()
+        });
+        (states, gmres, contact_steps)
+    };
+    for (label, cfg, bound) in [
+        ("default case", spectral_default(), 2.5e-8),
+        ("like pair at gap 0.3a", pair(PLUS, PLUS, 2.3, 30.0), 1e-7),
+    ] {
+        let (direct, iterations, contact) = run(cfg.clone(), MobilitySolve::Direct);
+        let (resistance, _, _) = run(cfg, MobilitySolve::Resistance);
+        let deviation = direct
+            .iter()
+            .zip(&resistance)
+            .flat_map(|(d, r)| d.iter().zip(r))
+            .fold(0.0f64, |m, (d, r)| m.max((d.0 - r.0).hypot(d.1 - r.1)));
+        eprintln!(
+            "{label}: largest deviation {deviation:.2e} a; {iterations} GMRES iterations outside contact, {contact} steps in contact"
+        );
+        assert!(deviation < bound, "{label}: {deviation}");
+        assert!(contact > 0, "{label}: the run reaches contact");
+    }
+    let t85 = |mobility: MobilitySolve| {
+        let mut cfg = spectral_default();
+        cfg.solver.mobility = mobility;
+        cfg.solver.resistance_reuse_distance = Some(0.0);
+        cfg.solver.resistance_reuse_gap_fraction = Some(0.0);
+        common::time_to_alignment_of(Simulation::new(Case::new(cfg).unwrap()).unwrap())
+    };
+    let (direct, resistance) = (t85(MobilitySolve::Direct), t85(MobilitySolve::Resistance));
+    eprintln!("t85: direct {direct:.12e} s, resistance {resistance:.12e} s");
+    assert!((direct / resistance - 1.0).abs() < 6e-9);
+}
+
+#[test]
+fn direct_mobility_is_refused_for_fidelities_without_it() {
+    for fidelity in [Fidelity::Dns, Fidelity::Dipole] {
+        let mut cfg = CaseConfig::default_case();
+        cfg.model.fidelity = fidelity;
+        cfg.solver.mobility = MobilitySolve::Direct;
+        let e = Case::new(cfg).unwrap_err().to_string();
+        assert!(
+            e.contains("solver.mobility") && e.contains("only \"spectral\""),
+            "{e}"
+        );
+    }
 }
 
 #[test]
@@ -180,6 +267,9 @@ fn default_resistance_reuse_is_within_the_time_step_error() {
     let a = CaseConfig::default_case().particles[0].radius;
     let run = |reuse: Option<f64>, step_fraction: f64| {
         let mut cfg = spectral_default();
+        // The resistance path (the default "auto" solves for the velocities directly, without
+        // the matrix, outside contact).
+        cfg.solver.mobility = MobilitySolve::Resistance;
         cfg.solver.resistance_reuse_distance = reuse;
         cfg.solver.resistance_reuse_gap_fraction = reuse;
         cfg.solver.max_displacement_cells *= step_fraction;
@@ -209,6 +299,7 @@ fn default_resistance_reuse_is_within_the_time_step_error() {
     assert!(reuse_pos < 0.25 * step_pos && reuse_angle < 0.25 * step_angle);
     let t85 = |reuse: Option<f64>| {
         let mut cfg = spectral_default();
+        cfg.solver.mobility = MobilitySolve::Resistance;
         cfg.solver.resistance_reuse_distance = reuse;
         cfg.solver.resistance_reuse_gap_fraction = reuse;
         common::time_to_alignment_of(Simulation::new(Case::new(cfg).unwrap()).unwrap())

@@ -500,6 +500,138 @@ fn many_disc_layouts_meet_the_tolerance() {
     }
 }
 
+/// The mobility solve (eq. F16: one right-hand side, GMRES preconditioned by the near clusters)
+/// inverts the resistance of the same assembled system: its velocities for loads of every kind
+/// agree with `R^-1 F` from the dense solve. GMRES stops at a relative residual of 1e-3 of the
+/// tolerance (1e-9 at the default 1e-6); measured differences 2e-16 (one cluster, where the
+/// preconditioner is the exact inverse) to 1.8e-10 relative to the largest velocity, so the
+/// bound is the stopping residual times a condition factor of 10. The layouts: the default pair,
+/// the 4x4 lattice (one near cluster of 16 discs), 16 random discs (many clusters, far pairs, 11
+/// iterations), discs near a wall and a corner (the wall and corner box levels), a circular
+/// container, and a 5x5 lattice whose one cluster is larger than the preconditioner's blocks,
+/// solved by the dense LU of S_JJ instead (measured 5.7e-15).
+#[test]
+fn the_mobility_solve_inverts_the_resistance() {
+    let s45 = 0.5f64.sqrt();
+    let lattice: Vec<Vector2<f64>> = (0..16)
+        .map(|k| Vector2::new((k % 4) as f64 * 2.6 - 3.8, (k / 4) as f64 * 2.6 - 3.7))
+        .collect();
+    let lattice5: Vec<Vector2<f64>> = (0..25)
+        .map(|k| Vector2::new((k % 5) as f64 * 2.6 - 5.1, (k / 5) as f64 * 2.6 - 5.0))
+        .collect();
+    let (half, random) = random_layout(16, 0.15, 7);
+    let random_box = Container::Box {
+        half_width: half,
+        half_height: half,
+    };
+    let walls = vec![
+        Vector2::new(-8.6, 0.0),
+        Vector2::new(8.2, -8.3),
+        Vector2::new(0.0, 8.7),
+        Vector2::new(2.0, 0.5),
+    ];
+    let circle = Container::Circle {
+        center: Vector2::new(0.1, 0.0),
+        radius: 4.0,
+    };
+    for (label, container, centers, radii) in [
+        (
+            "default pair",
+            BOX20,
+            vec![
+                Vector2::new(-1.5 * s45, -1.5 * s45),
+                Vector2::new(1.5 * s45, 1.5 * s45),
+            ],
+            vec![1.0, 1.0],
+        ),
+        ("lattice at gap 0.6a", BOX20, lattice, vec![1.0; 16]),
+        (
+            "random, area fraction 0.15",
+            random_box,
+            random,
+            vec![1.0; 16],
+        ),
+        (
+            "wall and corner discs",
+            BOX20,
+            walls,
+            vec![1.0, 1.2, 0.8, 1.0],
+        ),
+        (
+            "circular container",
+            circle,
+            vec![Vector2::new(-1.2, 0.3), Vector2::new(1.5, -0.4)],
+            vec![1.0, 0.7],
+        ),
+        ("5x5 lattice at gap 0.6a", BOX20, lattice5, vec![1.0; 25]),
+    ] {
+        let n = centers.len();
+        let mut solver = SpectralStokes::new(container, &radii, options(1e-6, 64)).unwrap();
+        let mut r = DMatrix::zeros(3 * n, 3 * n);
+        solver.resistance(&centers, &mut r).unwrap();
+        let loads: Vec<f64> = (0..3 * n)
+            .map(|i| ((i * 7 + 3) % 11) as f64 / 5.5 - 1.0)
+            .collect();
+        let reference = r
+            .clone()
+            .lu()
+            .solve(&nalgebra::DVector::from_column_slice(&loads))
+            .unwrap();
+        let mut velocities = vec![0.0; 3 * n];
+        let stats = solver.mobility(&centers, &loads, &mut velocities).unwrap();
+        let difference = velocities
+            .iter()
+            .zip(reference.iter())
+            .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()))
+            / reference.amax();
+        println!(
+            "{label}: {} GMRES iterations, residual {:.1e}, |V - R^-1 F| / |V| = {difference:.1e}",
+            stats.iterations, stats.relative_residual
+        );
+        assert!(stats.relative_residual <= 1e-9, "{label}: {stats:?}");
+        assert!(difference < 1e-8, "{label}: {difference}");
+        // The same call again gives the same bits (no state carried between solves).
+        let mut again = vec![0.0; 3 * n];
+        solver.mobility(&centers, &loads, &mut again).unwrap();
+        assert_eq!(velocities, again, "{label}");
+        // flow_at reads the flow of a resistance solve, which a mobility solve does not keep.
+        assert!(solver.flow_at(&velocities, Vector2::new(0.0, 3.0)).is_err());
+        // Zero loads: zero velocities, no iteration.
+        let zero = vec![0.0; 3 * n];
+        let stats = solver.mobility(&centers, &zero, &mut again).unwrap();
+        assert_eq!(stats.iterations, 0);
+        assert!(again.iter().all(|v| *v == 0.0), "{label}");
+    }
+}
+
+#[test]
+fn the_mobility_solve_refuses_bad_loads_with_a_message() {
+    let mut solver = SpectralStokes::new(BOX20, &[1.0, 1.0], options(1e-6, 64)).unwrap();
+    let centers = [Vector2::new(-2.0, 0.0), Vector2::new(2.0, 0.0)];
+    let mut v = [0.0; 6];
+    let e = solver
+        .mobility(&centers, &[1.0, 0.0, 0.0, f64::NAN, 0.0, 0.0], &mut v)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("load 3") && e.contains("disc 1"), "{e}");
+    let e = solver
+        .mobility(&centers, &[1.0; 5], &mut v)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("6 loads"), "{e}");
+    // Overlapping discs: the configuration check of `resistance`.
+    let e = solver
+        .mobility(
+            &[Vector2::zeros(), Vector2::new(1.5, 0.0)],
+            &[1.0; 6],
+            &mut v,
+        )
+        .unwrap_err()
+        .to_string();
+    assert!(!e.is_empty());
+    assert!(v.iter().all(|x| *x == 0.0));
+}
+
 #[test]
 fn lubrication_asymptotics() {
     let wall = |g: f64| {

@@ -1,5 +1,5 @@
 //! The spectral Stokes solver's workspaces are allocated once in `new`: after that, resistance
-//! matrices for moved configurations allocate nothing, the first use of each box-correction
+//! matrices and mobility solves for moved configurations allocate nothing, the first use of each box-correction
 //! level included (its least-squares operator is factorised then, in storage of `new`) (counted
 //! with a wrapping global allocator; this test binary holds only this test, so no other thread
 //! allocates meanwhile).
@@ -40,6 +40,13 @@ fn resistance_allocates_nothing_after_new() {
         if step == 6 {
             centers[3] = Vector2::new(7.5, 5.6);
         }
+        // The mobility solve of the same configuration (GMRES in preallocated storage), then
+        // the resistance, which flow_at reads.
+        let loads = [
+            0.3, -1.0, 0.2, 1.0, 0.5, -0.1, 0.0, 0.7, 0.4, -0.6, 0.2, 0.0,
+        ];
+        let mut velocities = [0.0; 12];
+        solver.mobility(&centers, &loads, &mut velocities).unwrap();
         solver.resistance(&centers, &mut r).unwrap();
         let mut v = [0.0; 12];
         v[step] = 1.0;
@@ -47,7 +54,11 @@ fn resistance_allocates_nothing_after_new() {
         let _ = solver.flow_at(&v, Vector2::new(3.0, 2.0)).unwrap();
     }
     let after = allocations();
-    assert_eq!(after - before, 0, "allocations during resistance / flow_at");
+    assert_eq!(
+        after - before,
+        0,
+        "allocations during mobility / resistance / flow_at"
+    );
     // Bulk, wall and corner operators were all factorised inside the window.
     assert_eq!(solver.box_operators_built(), [true; 3]);
     // The circular container as well.
@@ -63,9 +74,12 @@ fn resistance_allocates_nothing_after_new() {
     let mut r3 = DMatrix::zeros(3, 3);
     let before = allocations();
     for step in 0..3 {
+        let centers = [Vector2::new(0.2 * step as f64, -0.3)];
+        let mut velocities = [0.0; 3];
         circle
-            .resistance(&[Vector2::new(0.2 * step as f64, -0.3)], &mut r3)
+            .mobility(&centers, &[1.0, 0.5, -0.2], &mut velocities)
             .unwrap();
+        circle.resistance(&centers, &mut r3).unwrap();
     }
     assert_eq!(allocations() - before, 0, "circle container");
     assert!(r[(0, 0)] > 0.0 && r3[(0, 0)] > 0.0);

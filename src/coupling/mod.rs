@@ -10,7 +10,9 @@
 //! 3. **contact**: the short-range repulsion of [`crate::particles::ContactModel`],
 //! 4. **mobility**: velocities and angular velocities from the force and torque balance
 //!    `R V = F_DEP + F_contact` (the grand resistance matrix `R`, computed when the particles have
-//!    moved beyond a tolerance and extrapolated in between),
+//!    moved beyond a tolerance and extrapolated in between; or, with `[solver] mobility` direct
+//!    for the fidelity and no active contact, the model's own solve for `V`, which forms no
+//!    matrix),
 //! 5. **advance**: positions and orientations, second order in the DEP-driven motion,
 //!
 //! with an adaptive step. See `docs/dynamics.md` for the equations and the verification.
@@ -30,8 +32,9 @@
 //! with `v = R^-1 F_e` the DEP-driven velocity, integrated by the variable-step second-order
 //! Adams–Bashforth formula (`w`), and the stiff short-range contact treated linearly implicitly
 //! (backward Euler with `K = -dF_c/dx`, the normal contact stiffness, positive semi-definite, so
-//! `R + dtau K` is SPD). Without an active contact `K = 0` and the step is plain AB2, one load
-//! evaluation per step. The contact term is first-order accurate, which only affects how a pair
+//! `R + dtau K` is SPD). Without an active contact `K = 0` and the step is plain AB2,
+//! `dx = dtau w`, one load evaluation per step; it needs no `R`, so a direct mobility solve
+//! (`v = R^-1 F_e` without the matrix) serves it. The contact term is first-order accurate, which only affects how a pair
 //! settles on its contact gap; it removes the stability limit `dtau < ~1/(k_c R^-1)` that an
 //! explicit treatment of a contact would impose for as long as two particles touch. The first step
 //! and the first step after a change of frequency (which changes `F_e`) have no valid history and
@@ -134,7 +137,8 @@ pub struct StepReport {
     /// Contact phase: `iterations` is the number of particle-particle and particle-wall pairs in
     /// range after the step ([`Simulation::active_contacts`]).
     pub contact: SolveStats,
-    /// Mobility (Stokes) solves of the resistance matrix (iterations 0 when it was reused).
+    /// Mobility (Stokes) solves of the resistance matrix (iterations 0 when it was reused), or
+    /// the iterations of the direct mobility solve (`[solver] mobility`).
     pub mobility: SolveStats,
     /// Load evaluations in this step (1, or 0 when the field is off).
     pub evaluations: usize,
@@ -502,22 +506,29 @@ impl Simulation {
             }
         }
         let m = 3 * n;
-        let (r, kc) = (&self.loads.resistance, &self.loads.stiffness);
-        for row in 0..m {
-            let mut acc = 0.0;
-            for col in 0..m {
-                acc += r[(row, col)] * ph.work[col];
-            }
-            ph.rhs[row] = dtau * (acc + self.loads.contact[row / 3][row % 3]);
-        }
-        ph.factor.factor_with(|a| {
-            for col in 0..m {
-                for row in 0..m {
-                    a[(row, col)] = r[(row, col)] + dtau * kc[(row, col)];
+        if self.loads.resistance_formed {
+            let (r, kc) = (&self.loads.resistance, &self.loads.stiffness);
+            for row in 0..m {
+                let mut acc = 0.0;
+                for col in 0..m {
+                    acc += r[(row, col)] * ph.work[col];
                 }
+                ph.rhs[row] = dtau * (acc + self.loads.contact[row / 3][row % 3]);
             }
-        })?;
-        ph.factor.solve_in_place(&mut ph.rhs)?;
+            ph.factor.factor_with(|a| {
+                for col in 0..m {
+                    for row in 0..m {
+                        a[(row, col)] = r[(row, col)] + dtau * kc[(row, col)];
+                    }
+                }
+            })?;
+            ph.factor.solve_in_place(&mut ph.rhs)?;
+        } else {
+            // The direct mobility solve (no active contact: F_c = 0, K = 0): dx = dtau w.
+            for row in 0..m {
+                ph.rhs[row] = dtau * ph.work[row];
+            }
+        }
         for i in 0..n {
             let dx = Vector3::new(ph.rhs[3 * i], ph.rhs[3 * i + 1], ph.rhs[3 * i + 2]);
             self.trial_pos[i] = self.pos[i] + dx.xy();

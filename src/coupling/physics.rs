@@ -34,6 +34,10 @@ pub(super) struct Loads {
     pub resistance: DMatrix<f64>,
     /// Contact stiffness matrix `K = -dF_c/dx` (3N x 3N).
     pub stiffness: DMatrix<f64>,
+    /// Whether `resistance` is this configuration's: false when the velocities came from the
+    /// model's direct mobility solve (`[solver] mobility = "direct"`, no active contact), and the
+    /// step then needs no matrix.
+    pub resistance_formed: bool,
 }
 
 impl Loads {
@@ -45,6 +49,7 @@ impl Loads {
             vel: vec![Vector3::zeros(); n],
             resistance: DMatrix::zeros(3 * n, 3 * n),
             stiffness: DMatrix::zeros(3 * n, 3 * n),
+            resistance_formed: false,
         }
     }
 
@@ -55,6 +60,7 @@ impl Loads {
         w.vec3s(&self.vel);
         w.f64s(self.resistance.as_slice());
         w.f64s(self.stiffness.as_slice());
+        w.bool(self.resistance_formed);
     }
 
     pub fn read(&mut self, r: &mut Reader) -> Result<()> {
@@ -63,7 +69,9 @@ impl Loads {
         r.vec3s(&mut self.vel_dep)?;
         r.vec3s(&mut self.vel)?;
         r.f64s(self.resistance.as_mut_slice())?;
-        r.f64s(self.stiffness.as_mut_slice())
+        r.f64s(self.stiffness.as_mut_slice())?;
+        self.resistance_formed = r.bool()?;
+        Ok(())
     }
 }
 
@@ -106,6 +114,9 @@ pub(super) struct Physics {
     pub model: Box<dyn Model>,
     /// The resistance reuse tolerance `(absolute in a, relative to the smallest gap)`.
     pub reuse: (f64, f64),
+    /// `[solver] mobility` is direct for this fidelity: velocities by the model's mobility solve
+    /// where no contact is active.
+    direct_mobility: bool,
     dep_cache: DepCache,
     resistance: ResistanceHistory,
     /// Workspace: circles of the configuration being evaluated.
@@ -164,6 +175,7 @@ impl Physics {
             response_frequency: f64::NAN,
             model,
             reuse,
+            direct_mobility: cfg.solver.mobility.is_direct_for(cfg.model.fidelity),
             dep_cache: DepCache {
                 valid: false,
                 pos: vec![Vector2::zeros(); n],
@@ -208,7 +220,11 @@ impl Physics {
         let t1 = std::time::Instant::now();
         let contact = self.contact_phase(out);
         let t2 = std::time::Instant::now();
-        let mobility = self.mobility_phase(pos, out)?;
+        let mobility = if self.direct_mobility && contact.iterations == 0 {
+            self.direct_mobility_phase(out)?
+        } else {
+            self.mobility_phase(pos, out)?
+        };
         let t3 = std::time::Instant::now();
         Ok(EvalStats {
             potential: electric.potential,
@@ -316,11 +332,30 @@ impl Physics {
         for i in 0..n {
             out.vel[i] = Vector3::new(self.rhs[3 * i], self.rhs[3 * i + 1], self.rhs[3 * i + 2]);
         }
+        out.resistance_formed = true;
         if out.vel.iter().any(|v| !v.iter().all(|x| x.is_finite())) {
             return Err(Error::Solver(
                 "the particle velocities are not finite".into(),
             ));
         }
+        Ok(stats)
+    }
+
+    /// Phase 4 by the model's own mobility solve (`[solver] mobility = "direct"`) for a
+    /// configuration without active contacts: `v = R^-1 F_e` without forming R, and the total
+    /// velocity is the same (`F_c = 0`). The resistance history is left as it is.
+    fn direct_mobility_phase(&mut self, out: &mut Loads) -> Result<SolveStats> {
+        let stats = self
+            .model
+            .mobility(&self.circles, &out.dep, &mut out.vel_dep)
+            .ok_or_else(|| {
+                Error::Solver(format!(
+                    "the \"{}\" fidelity has no direct mobility solve",
+                    self.model.name()
+                ))
+            })??;
+        out.vel.copy_from_slice(&out.vel_dep);
+        out.resistance_formed = false;
         Ok(stats)
     }
 

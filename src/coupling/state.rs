@@ -11,7 +11,7 @@ use nalgebra::{Complex, Vector2, Vector3};
 /// Magic bytes at the start of every saved state.
 pub const MAGIC: &[u8; 8] = b"ACDEPSIM";
 /// Format version; bump it whenever the layout changes.
-pub const FORMAT_VERSION: u32 = 5;
+pub const FORMAT_VERSION: u32 = 6;
 
 /// FNV-1a 64-bit hash (deterministic across processes and platforms).
 pub fn fnv1a(parts: &[&[u8]]) -> u64 {

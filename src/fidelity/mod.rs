@@ -85,6 +85,19 @@ pub trait Model: std::fmt::Debug + Send {
     /// symmetric positive definite) of the particles `circles` in the box.
     fn resistance(&mut self, circles: &[Circle], out: &mut DMatrix<f64>) -> Result<SolveStats>;
 
+    /// The velocities `out` (`(u, v, omega)` per particle) of `R out = loads` (`(Fx, Fy, T)`
+    /// per particle, what the particles exert on the fluid) by the model's own solve for the
+    /// velocities, which does not form R (`[solver] mobility = "direct"`); `None` when the model
+    /// has none. As [`Model::resistance`], allocates nothing and is deterministic.
+    fn mobility(
+        &mut self,
+        _circles: &[Circle],
+        _loads: &[Vector3<f64>],
+        _out: &mut [Vector3<f64>],
+    ) -> Option<Result<SolveStats>> {
+        None
+    }
+
     /// The length on which the model's loads vary discretely, in `a`: the unit of the stepper's
     /// displacement limit `solver.max_displacement_cells` (a grid spacing for grid-based models).
     fn step_length(&self) -> f64;

@@ -70,6 +70,9 @@ pub struct SpectralModel {
     solved: bool,
     /// The default resistance reuse radius ([`reuse_radius`]).
     reuse: f64,
+    /// Workspaces of the mobility solve: loads and velocities, 3 per particle.
+    flat_loads: Vec<f64>,
+    flat_velocities: Vec<f64>,
 }
 
 impl std::fmt::Debug for SpectralModel {
@@ -121,6 +124,8 @@ impl SpectralModel {
             loads: vec![DepLoad::default(); n],
             solved: false,
             reuse: reuse_radius(tolerance, cfg.solver.resistance_update),
+            flat_loads: vec![0.0; 3 * n],
+            flat_velocities: vec![0.0; 3 * n],
         })
     }
 
@@ -184,6 +189,25 @@ impl Model for SpectralModel {
             }
         }
         Ok(stats)
+    }
+
+    fn mobility(
+        &mut self,
+        circles: &[Circle],
+        loads: &[Vector3<f64>],
+        out: &mut [Vector3<f64>],
+    ) -> Option<Result<SolveStats>> {
+        self.set_centers(circles);
+        for (f, l) in self.flat_loads.chunks_exact_mut(3).zip(loads) {
+            f.copy_from_slice(l.as_slice());
+        }
+        let solved = self
+            .flow
+            .mobility(&self.centers, &self.flat_loads, &mut self.flat_velocities);
+        for (o, v) in out.iter_mut().zip(self.flat_velocities.chunks_exact(3)) {
+            *o = Vector3::new(v[0], v[1], v[2]);
+        }
+        Some(solved)
     }
 
     fn step_length(&self) -> f64 {

@@ -8,7 +8,7 @@ use super::variables::{
     ValueType, VARIABLES,
 };
 use crate::config::{
-    validate_field, Case, CaseConfig, DipoleInteractions, Fidelity, ResistanceUpdate,
+    validate_field, Case, CaseConfig, DipoleInteractions, Fidelity, MobilitySolve, ResistanceUpdate,
 };
 use crate::coupling::Simulation;
 use crate::error::Error;
@@ -271,6 +271,7 @@ pub fn config_string(config: &CaseConfig, q: Quantity) -> Option<String> {
         Quantity::Fidelity => Some(variant_name(&config.model.fidelity)),
         Quantity::DipoleInteractions => Some(variant_name(&config.model.dipole_interactions)),
         Quantity::SolverResistanceUpdate => Some(variant_name(&config.solver.resistance_update)),
+        Quantity::SolverMobility => Some(variant_name(&config.solver.mobility)),
         _ => None,
     }
 }
@@ -751,6 +752,9 @@ impl Model {
                 self.config.solver.resistance_update =
                     parse_variant::<ResistanceUpdate>(&name, value)?;
             }
+            Quantity::SolverMobility => {
+                self.config.solver.mobility = parse_variant::<MobilitySolve>(&name, value)?;
+            }
             _ => return Err(format!("`{name}` is not a String variable")),
         }
         self.config_changed();
@@ -1068,6 +1072,14 @@ mod tests {
         m.set_string(update, 0, "frozen").unwrap();
         assert_eq!(m.config.solver.resistance_update, ResistanceUpdate::Frozen);
         assert!(m.set_string(update, 0, "cubic").is_err());
+        let mobility = entry(Quantity::SolverMobility);
+        assert_eq!(m.get_string(mobility, 0).unwrap().to_str().unwrap(), "auto");
+        m.set_string(mobility, 0, "direct").unwrap();
+        assert_eq!(m.config.solver.mobility, MobilitySolve::Direct);
+        assert!(m.set_string(mobility, 0, "iterative").is_err());
+        // This model is "dipole", which has no direct mobility solve (refused when the case is
+        // validated, at the end of initialisation).
+        m.set_string(mobility, 0, "auto").unwrap();
         let interactions = entry(Quantity::DipoleInteractions);
         assert_eq!(
             m.get_string(interactions, 0).unwrap().to_str().unwrap(),

@@ -139,6 +139,7 @@ pub enum Quantity {
     SolverResistanceUpdate,
     SolverSpectralTolerance,
     SolverSpectralMaxOrder,
+    SolverMobility,
 }
 
 /// One entry of the variable table.
@@ -473,6 +474,16 @@ pub const VARIABLES: &[VariableSpec] = &[
         Integer,
         None,
         "\"spectral\": largest expansion order of a particle",
+    ),
+    entry(
+        "solver.mobility",
+        Quantity::SolverMobility,
+        Parameter,
+        Text,
+        None,
+        "Velocities from the loads: \"resistance\" (through the grand resistance matrix), \
+         \"direct\" (\"spectral\": one solve for the velocities, without forming the matrix) \
+         or \"auto\" (\"direct\" for \"spectral\", else \"resistance\")",
     ),
     per_particle(sets_member(
         "x",

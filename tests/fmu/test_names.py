@@ -99,6 +99,7 @@ NEW_PARAMETERS = {
     "solver.resistance_reuse_gap_fraction": ("Real", -1.0),
     "solver.stokes_warm_start": ("Boolean", False),
     "solver.resistance_update": ("String", "quadratic"),
+    "solver.mobility": ("String", "auto"),
 }
 
 

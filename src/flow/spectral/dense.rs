@@ -331,6 +331,49 @@ pub(crate) fn gemm_add(
     gemm(1.0, m, k, n, a, lda, b, ldb, c, ldc);
 }
 
+/// `y += alpha a x` for the column-major `m x n` block `a` (leading dimension `lda`): four
+/// columns at a time, each entry of `y` summing its four products in column order before adding
+/// them, so the same bits on every run and in both compiled copies (no fused multiply-add). The
+/// mobility solve's product with `S_JJ`: it reads the matrix once per call and is bound by
+/// memory bandwidth, so a packed kernel would gain nothing.
+#[multiversion::multiversion(targets("x86_64+avx2"))]
+pub(crate) fn gemv_add(
+    m: usize,
+    n: usize,
+    alpha: f64,
+    a: &[f64],
+    lda: usize,
+    x: &[f64],
+    y: &mut [f64],
+) {
+    debug_assert!(x.len() >= n && y.len() >= m && (n == 0 || a.len() >= (n - 1) * lda + m));
+    let y = &mut y[..m];
+    let mut c = 0;
+    while c + 4 <= n {
+        let (x0, x1, x2, x3) = (
+            alpha * x[c],
+            alpha * x[c + 1],
+            alpha * x[c + 2],
+            alpha * x[c + 3],
+        );
+        let a0 = &a[c * lda..c * lda + m];
+        let a1 = &a[(c + 1) * lda..(c + 1) * lda + m];
+        let a2 = &a[(c + 2) * lda..(c + 2) * lda + m];
+        let a3 = &a[(c + 3) * lda..(c + 3) * lda + m];
+        for r in 0..m {
+            y[r] += (a0[r] * x0 + a1[r] * x1) + (a2[r] * x2 + a3[r] * x3);
+        }
+        c += 4;
+    }
+    while c < n {
+        let xc = alpha * x[c];
+        for (yv, &av) in y.iter_mut().zip(&a[c * lda..c * lda + m]) {
+            *yv += av * xc;
+        }
+        c += 1;
+    }
+}
+
 /// `c -= a b` for column-major blocks (as [`gemm_add`]).
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn gemm_sub(
@@ -796,6 +839,38 @@ mod tests {
                     let scalar = c[j * ldc + i] - acc;
                     assert_eq!(fast[j * ldc + i].to_bits(), scalar.to_bits(), "({i}, {j})");
                 }
+            }
+        }
+    }
+
+    /// `gemv_add` sums each entry's four products of a column group before adding them, in
+    /// column order, and the remaining columns one by one: the copy this machine takes must
+    /// give exactly that loop's bits, and the product to rounding (against the naive sum).
+    #[test]
+    fn matrix_vector_products_are_bitwise_those_of_the_scalar_loop() {
+        let mut s = 11u64;
+        for (m, n) in [(1, 1), (7, 4), (9, 13), (64, 35), (33, 3)] {
+            let lda = m + 2;
+            let a: Vec<f64> = (0..lda * n).map(|_| rnd(&mut s)).collect();
+            let x: Vec<f64> = (0..n).map(|_| rnd(&mut s)).collect();
+            let y: Vec<f64> = (0..m).map(|_| rnd(&mut s)).collect();
+            let alpha = -1.5;
+            let mut fast = y.clone();
+            gemv_add(m, n, alpha, &a, lda, &x, &mut fast);
+            for i in 0..m {
+                let mut acc = y[i];
+                let mut c = 0;
+                while c + 4 <= n {
+                    let t = |k: usize| a[(c + k) * lda + i] * (alpha * x[c + k]);
+                    acc += (t(0) + t(1)) + (t(2) + t(3));
+                    c += 4;
+                }
+                for c in c..n {
+                    acc += a[c * lda + i] * (alpha * x[c]);
+                }
+                assert_eq!(fast[i].to_bits(), acc.to_bits(), "({m}, {n}) row {i}");
+                let naive: f64 = y[i] + alpha * (0..n).map(|c| a[c * lda + i] * x[c]).sum::<f64>();
+                assert!((fast[i] - naive).abs() < 1e-13 * (1.0 + naive.abs()) * n as f64);
             }
         }
     }

@@ -32,6 +32,9 @@
 //!   rigid motions, with the unknowns that R reads and their equations ordered last, so that
 //!   the solve touches only the last rows of the factors. Workspaces are allocated in `new`;
 //!   [`SpectralStokes::resistance`] allocates nothing.
+//! * **Mobility** (F16, `mobility.rs`): for given loads the read-out unknowns are known, and one
+//!   solve of the other unknowns, by GMRES preconditioned by the near clusters, gives the
+//!   velocities without forming R ([`SpectralStokes::mobility`]): O(N^2) per configuration.
 
 // Index loops over coefficient arrays mirror the equations (c_m, d_m, alpha_n, ...).
 #![allow(clippy::needless_range_loop)]
@@ -40,6 +43,7 @@ mod boxbasis;
 mod dense;
 mod goursat;
 mod lsq;
+mod mobility;
 mod system;
 
 use crate::error::{Error, Result};
@@ -225,6 +229,10 @@ pub struct SpectralStokes {
     /// the read-out rows after every `resistance`, all rows once `full_solution` is set.
     rhs: Vec<f64>,
     full_solution: bool,
+    /// True when the last solve was a `resistance`, whose factors and solutions `flow_at` reads.
+    solved_for_field: bool,
+    /// The workspaces of [`SpectralStokes::mobility`].
+    mobility_work: mobility::MobilityWork,
     h: Vec<f64>,
     h_piv: Vec<usize>,
     /// Scratch of the blocked LU and triangular solves.
@@ -492,6 +500,8 @@ impl SpectralStokes {
             column: vec![0.0; max_low],
             rhs: vec![0.0; max_low * 3 * nd],
             full_solution: false,
+            solved_for_field: false,
+            mobility_work: mobility::MobilityWork::new(nd, max_low),
             h: vec![0.0; max_high * max_high],
             h_piv: vec![0; max_high],
             pack: vec![0.0; pack_len(max_low.max(max_high), 3 * nd)],
@@ -1057,6 +1067,63 @@ impl SpectralStokes {
                 3 * nd
             )));
         }
+        self.assemble(centers, &mut tick)?;
+        let (nl, ld) = (self.n_low, self.max_low);
+        let nr = 3 * nd;
+        let first = nl - nr;
+        self.rhs[..ld * nr].iter_mut().for_each(|v| *v = 0.0);
+        for i in 0..nd {
+            self.rhs[3 * i * ld + first + 3 * i] = 1.0;
+            self.rhs[(3 * i + 1) * ld + first + 3 * i + 1] = 1.0;
+            self.rhs[(3 * i + 2) * ld + first + 3 * i + 2] = self.radii[i];
+        }
+        if let Some(col) = lu_factor(&mut self.s, ld, nl, &mut self.s_piv, &mut self.pack) {
+            self.solved_for_field = false;
+            return Err(Error::Solver(format!(
+                "the spectral Stokes system is singular (column {col})"
+            )));
+        }
+        lu_solve(
+            &self.s,
+            ld,
+            nl,
+            &self.s_piv,
+            &mut self.rhs,
+            ld,
+            nr,
+            first,
+            &mut self.pack,
+        );
+        self.full_solution = false;
+        self.solved_for_field = true;
+        // Eq. F3.
+        for col in 0..nr {
+            for i in 0..nd {
+                let off = col * ld + first + 3 * i;
+                out[(3 * i, col)] = -8.0 * PI * self.rhs[off];
+                out[(3 * i + 1, col)] = -8.0 * PI * self.rhs[off + 1];
+                out[(3 * i + 2, col)] = 4.0 * PI * self.radii[i] * self.rhs[off + 2];
+            }
+        }
+        tick(4);
+        if out.iter().any(|v| !v.is_finite()) {
+            return Err(Error::Solver(
+                "the spectral resistance matrix is not finite".into(),
+            ));
+        }
+        Ok(SolveStats {
+            iterations: 0,
+            relative_residual: 0.0,
+        })
+    }
+
+    /// Assembles S for the discs at `centers`, already checked by [`Self::check`] (phases 0 to 3
+    /// of [`Self::phase_times`], calling `tick` after each): the near clusters condensed onto
+    /// their low orders, the far pairs, the container; then the read-out unknowns and their
+    /// equations last ([`Self::readout_last`]). Shared by the resistance and the mobility solve.
+    fn assemble(&mut self, centers: &[Vector2<f64>], mut tick: impl FnMut(usize)) -> Result<()> {
+        let nd = centers.len();
+        self.solved_for_field = false;
         self.centers.clear();
         self.centers
             .extend(centers.iter().map(|c| C64::new(c.x, c.y)));
@@ -1153,50 +1220,7 @@ impl SpectralStokes {
         // skips every panel before them and the backward one stops after them: R is read from
         // the inverse of the Schur complement of the other unknowns, without their solution.
         self.readout_last();
-        let nr = 3 * nd;
-        let first = nl - nr;
-        self.rhs[..ld * nr].iter_mut().for_each(|v| *v = 0.0);
-        for i in 0..nd {
-            self.rhs[3 * i * ld + first + 3 * i] = 1.0;
-            self.rhs[(3 * i + 1) * ld + first + 3 * i + 1] = 1.0;
-            self.rhs[(3 * i + 2) * ld + first + 3 * i + 2] = self.radii[i];
-        }
-        if let Some(col) = lu_factor(&mut self.s, ld, nl, &mut self.s_piv, &mut self.pack) {
-            return Err(Error::Solver(format!(
-                "the spectral Stokes system is singular (column {col})"
-            )));
-        }
-        lu_solve(
-            &self.s,
-            ld,
-            nl,
-            &self.s_piv,
-            &mut self.rhs,
-            ld,
-            nr,
-            first,
-            &mut self.pack,
-        );
-        self.full_solution = false;
-        // Eq. F3.
-        for col in 0..nr {
-            for i in 0..nd {
-                let off = col * ld + first + 3 * i;
-                out[(3 * i, col)] = -8.0 * PI * self.rhs[off];
-                out[(3 * i + 1, col)] = -8.0 * PI * self.rhs[off + 1];
-                out[(3 * i + 2, col)] = 4.0 * PI * self.radii[i] * self.rhs[off + 2];
-            }
-        }
-        tick(4);
-        if out.iter().any(|v| !v.is_finite()) {
-            return Err(Error::Solver(
-                "the spectral resistance matrix is not finite".into(),
-            ));
-        }
-        Ok(SolveStats {
-            iterations: 0,
-            relative_residual: 0.0,
-        })
+        Ok(())
     }
 
     /// Moves the 3N read-out unknowns of R (`A` and `Im beta_1` of every disc, eq. F3) and
@@ -1675,8 +1699,12 @@ impl SpectralStokes {
         point: Vector2<f64>,
     ) -> Result<(Vector2<f64>, f64)> {
         let nd = self.centers.len();
-        if nd == 0 {
-            return Err(Error::State("flow_at: no configuration solved yet".into()));
+        if nd == 0 || !self.solved_for_field {
+            return Err(Error::State(
+                "flow_at: no resistance solve of the configuration yet (a mobility solve does \
+                 not keep the flow)"
+                    .into(),
+            ));
         }
         if velocities.len() != 3 * nd || velocities.iter().any(|v| !v.is_finite()) {
             return Err(Error::State(format!(

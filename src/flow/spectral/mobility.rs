@@ -1,0 +1,395 @@
+//! The mobility solve: the rigid motions of discs under given forces and torques, with one
+//! right-hand side instead of the 3N of the resistance matrix (eq. F16 of
+//! `docs/spectral-flow.md`).
+//!
+//! With the read-out unknowns last ([`SpectralStokes::readout_last`]) the assembled system is
+//!
+//! ```text
+//! [ S_JJ  S_JI ] [ x_J ]   [ 0   ]
+//! [ S_IJ  S_II ] [ x_I ] = [ D V ]        D = diag(1, 1, a_i) per disc,
+//! ```
+//!
+//! where `x_I` are the Stokeslet and rotlet coefficients, which are the loads themselves (eq. F3:
+//! `F = -8 pi A`, `T = 4 pi a Im beta_1`), and `V` are the rigid motions. R is the inverse of the
+//! Schur complement of `S_JJ`, which needs all 3N columns. Given the loads instead, `x_I` is
+//! known, and one solve `S_JJ x_J = -S_JI x_I` gives `V = D^-1 (S_IJ x_J + S_II x_I)`. That solve
+//! is done by GMRES, right-preconditioned by the LU of the diagonal blocks of `S_JJ`, one per
+//! near cluster. Each iteration is one product with `S_JJ` (O(N^2)), where the LU of the
+//! resistance is O(N^3).
+
+use super::dense::{gemv_add, lu_factor, lu_solve};
+use super::SpectralStokes;
+use crate::error::{Error, Result};
+use crate::stats::SolveStats;
+use nalgebra::Vector2;
+use std::f64::consts::PI;
+
+/// GMRES restart length (the Krylov vectors kept).
+pub(super) const RESTART: usize = 60;
+/// GMRES iteration cap over all restarts.
+const MAX_ITERATIONS: usize = 600;
+/// The GMRES stopping residual relative to the tolerance of R: the velocities then carry an
+/// iteration error about this factor below the truncation error (measured in the tests).
+const RESIDUAL_PER_TOLERANCE: f64 = 1e-3;
+/// The largest diagonal block of the preconditioner (unknowns), which bounds its storage by
+/// `BLOCK_CAP * max_low`: a configuration with a larger near cluster is solved by the dense LU of
+/// `S_JJ` instead (the clusters of the 64-disc benchmark layouts stay far below it, and so does a 4 x 4
+/// lattice at gap 0.6a, one cluster; a 5 x 5 one exceeds it).
+pub(super) const BLOCK_CAP: usize = 640;
+
+/// The workspaces of the mobility solve, allocated with the solver.
+#[derive(Debug)]
+pub(super) struct MobilityWork {
+    /// The loads' coefficients `x_I` (3N), then the right-hand side `-S_JI x_I` and the solution
+    /// `x_J` (length `max_low`).
+    x_readout: Vec<f64>,
+    b: Vec<f64>,
+    solution: Vec<f64>,
+    /// The preconditioner's diagonal blocks `(first unknown, size, offset in factors)` and their
+    /// LU factors and pivots.
+    blocks: Vec<(usize, usize, usize)>,
+    factors: Vec<f64>,
+    pivots: Vec<usize>,
+    /// GMRES: the Krylov basis (`RESTART + 1` vectors of `max_low`), the Hessenberg matrix
+    /// (column-major, `RESTART + 1` rows), the Givens rotations and the rotated residual.
+    basis: Vec<f64>,
+    hessenberg: Vec<f64>,
+    rotations: Vec<(f64, f64)>,
+    g: Vec<f64>,
+    work: Vec<f64>,
+}
+
+impl MobilityWork {
+    pub fn new(discs: usize, max_low: usize) -> Self {
+        MobilityWork {
+            x_readout: vec![0.0; 3 * discs],
+            b: vec![0.0; max_low],
+            solution: vec![0.0; max_low],
+            blocks: Vec::with_capacity(discs),
+            factors: vec![0.0; BLOCK_CAP.min(max_low) * max_low],
+            pivots: vec![0; max_low],
+            basis: vec![0.0; (RESTART + 1) * max_low],
+            hessenberg: vec![0.0; (RESTART + 1) * RESTART],
+            rotations: vec![(0.0, 0.0); RESTART],
+            g: vec![0.0; RESTART + 1],
+            work: vec![0.0; max_low],
+        }
+    }
+}
+
+/// Euclidean norm, in a fixed order.
+fn norm(v: &[f64]) -> f64 {
+    crate::dense::dot(v, v).sqrt()
+}
+
+impl SpectralStokes {
+    /// The rigid motions `velocities` (`p0.ux, p0.uy, p0.omega, p1.ux, ...`) of the discs at
+    /// `centers` under the loads `loads` they exert on the fluid (`Fx, Fy, T` per disc, the
+    /// convention of [`SpectralStokes::resistance`]: `R velocities = loads`), by one solve with a
+    /// single right-hand side (eq. F16): the same assembled system as `resistance`, without
+    /// forming R. The velocities agree with `R^-1 loads` to the GMRES residual, 1e-3 of the
+    /// tolerance (`tests/flow_spectral.rs`: 2e-16 to 1.8e-10 relative at tolerance 1e-6).
+    /// Allocates nothing; returns the GMRES iterations and final residual (one iteration and
+    /// residual 0 where a near cluster too large for the preconditioner takes the dense LU).
+    /// Afterwards [`SpectralStokes::flow_at`] needs a `resistance` solve of its own.
+    pub fn mobility(
+        &mut self,
+        centers: &[Vector2<f64>],
+        loads: &[f64],
+        velocities: &mut [f64],
+    ) -> Result<SolveStats> {
+        self.check(centers)?;
+        let nd = self.radii.len();
+        if loads.len() != 3 * nd || velocities.len() != 3 * nd {
+            return Err(Error::State(format!(
+                "mobility: {} loads and velocities expected (3 per disc), got {} and {}",
+                3 * nd,
+                loads.len(),
+                velocities.len()
+            )));
+        }
+        if let Some(i) = loads.iter().position(|v| !v.is_finite()) {
+            return Err(Error::State(format!(
+                "mobility: load {i} (disc {}) is not finite",
+                i / 3
+            )));
+        }
+        self.assemble(centers, |_| {})?;
+        self.solved_for_field = false;
+        let (nl, ld) = (self.n_low, self.max_low);
+        let first = nl - 3 * nd;
+        // x_I from the loads (eq. F3).
+        let mw = &mut self.mobility_work;
+        for i in 0..nd {
+            mw.x_readout[3 * i] = -loads[3 * i] / (8.0 * PI);
+            mw.x_readout[3 * i + 1] = -loads[3 * i + 1] / (8.0 * PI);
+            mw.x_readout[3 * i + 2] = loads[3 * i + 2] / (4.0 * PI * self.radii[i]);
+        }
+        // b = -S_JI x_I.
+        mw.b[..first].iter_mut().for_each(|v| *v = 0.0);
+        gemv_add(
+            first,
+            3 * nd,
+            -1.0,
+            &self.s[first * ld..],
+            ld,
+            &mw.x_readout,
+            &mut mw.b[..first],
+        );
+        // The preconditioner: one block per near cluster. The clusters' low unknowns are
+        // contiguous in S, and so are those left of them in S_JJ, since the read-out
+        // permutation keeps the order of the others: three per disc before the cluster moved
+        // out.
+        mw.blocks.clear();
+        let mut offset = 0;
+        let mut direct = false;
+        for cl in 0..self.n_clusters {
+            let (d0, d1) = (self.cluster_start[cl], self.cluster_start[cl + 1]);
+            let (l0, lc) = self.cluster_low[cl];
+            let (start, size) = (l0 - 3 * d0, lc - 3 * (d1 - d0));
+            direct |= size > BLOCK_CAP;
+            mw.blocks.push((start, size, offset));
+            offset += size * size;
+        }
+        let target = RESIDUAL_PER_TOLERANCE * self.options.tolerance;
+        let mut stats = None;
+        if loads.iter().all(|v| *v == 0.0) {
+            // No load, no motion: nothing to solve.
+            mw.solution[..first].iter_mut().for_each(|v| *v = 0.0);
+            stats = Some(SolveStats::default());
+        } else if !direct {
+            for &(start, size, off) in &mw.blocks {
+                let block = &mut mw.factors[off..off + size * size];
+                for c in 0..size {
+                    let column = (start + c) * ld + start;
+                    block[c * size..(c + 1) * size].copy_from_slice(&self.s[column..column + size]);
+                }
+                if let Some(col) =
+                    lu_factor(block, size, size, &mut mw.pivots[start..], &mut self.pack)
+                {
+                    return Err(Error::Solver(format!(
+                        "the spectral mobility preconditioner is singular (unknown {})",
+                        start + col
+                    )));
+                }
+            }
+            stats = gmres(first, &self.s, ld, &mut self.pack, mw, target);
+        }
+        let stats = match stats {
+            Some(stats) => stats,
+            None => {
+                // A near cluster larger than the preconditioner's blocks (many discs in near
+                // contact, whose coupling a disc-by-disc preconditioner leaves to GMRES: 600
+                // iterations do not suffice for an 8 x 8 lattice at gap 0.05a), or GMRES not
+                // converged: the dense LU of S_JJ, which S still holds intact. O(N^3) as R, but
+                // with one right-hand side.
+                if let Some(col) =
+                    lu_factor(&mut self.s, ld, first, &mut self.s_piv, &mut self.pack)
+                {
+                    return Err(Error::Solver(format!(
+                        "the spectral Stokes system is singular (column {col})"
+                    )));
+                }
+                mw.solution[..first].copy_from_slice(&mw.b[..first]);
+                lu_solve(
+                    &self.s,
+                    ld,
+                    first,
+                    &self.s_piv,
+                    &mut mw.solution[..first],
+                    ld,
+                    1,
+                    0,
+                    &mut self.pack,
+                );
+                SolveStats {
+                    iterations: 1,
+                    relative_residual: 0.0,
+                }
+            }
+        };
+        // D V = S_IJ x_J + S_II x_I.
+        let rows = &mut mw.work[..3 * nd];
+        rows.iter_mut().for_each(|v| *v = 0.0);
+        for c in 0..first {
+            let xc = mw.solution[c];
+            let col = &self.s[c * ld + first..c * ld + nl];
+            for (r, a) in rows.iter_mut().zip(col) {
+                *r += a * xc;
+            }
+        }
+        for c in 0..3 * nd {
+            let xc = mw.x_readout[c];
+            let col = &self.s[(first + c) * ld + first..(first + c) * ld + nl];
+            for (r, a) in rows.iter_mut().zip(col) {
+                *r += a * xc;
+            }
+        }
+        for i in 0..nd {
+            velocities[3 * i] = rows[3 * i];
+            velocities[3 * i + 1] = rows[3 * i + 1];
+            velocities[3 * i + 2] = rows[3 * i + 2] / self.radii[i];
+        }
+        if velocities.iter().any(|v| !v.is_finite()) {
+            return Err(Error::Solver(
+                "the spectral mobility solve gave velocities that are not finite".into(),
+            ));
+        }
+        Ok(stats)
+    }
+}
+
+/// Applies the block-diagonal preconditioner in place on `v` (the first `n` unknowns of S_JJ;
+/// every unknown belongs to one block).
+fn precondition(
+    mw_blocks: &[(usize, usize, usize)],
+    factors: &[f64],
+    pivots: &[usize],
+    pack: &mut [f64],
+    v: &mut [f64],
+) {
+    for &(start, size, off) in mw_blocks {
+        lu_solve(
+            &factors[off..off + size * size],
+            size,
+            size,
+            &pivots[start..start + size],
+            &mut v[start..start + size],
+            size,
+            1,
+            0,
+            pack,
+        );
+    }
+}
+
+/// Restarted GMRES, right-preconditioned, for `S_JJ x = b` (`S_JJ` the leading `n x n` block of
+/// `s`, leading dimension `ld`; `b` and the solution in `mw`), from `x = 0`, to a residual
+/// `target |b|`. Deterministic: a fixed order of every operation. `None` when it has not
+/// converged after [`MAX_ITERATIONS`].
+fn gmres(
+    n: usize,
+    s: &[f64],
+    ld: usize,
+    pack: &mut [f64],
+    mw: &mut MobilityWork,
+    target: f64,
+) -> Option<SolveStats> {
+    let MobilityWork {
+        b,
+        solution,
+        blocks,
+        factors,
+        pivots,
+        basis,
+        hessenberg,
+        rotations,
+        g,
+        work,
+        ..
+    } = mw;
+    let (b, x) = (&b[..n], &mut solution[..n]);
+    x.iter_mut().for_each(|v| *v = 0.0);
+    let b_norm = norm(b);
+    if b_norm == 0.0 {
+        return Some(SolveStats::default());
+    }
+    let hld = RESTART + 1;
+    let mut iterations = 0;
+    let mut residual;
+    loop {
+        // r = b - A x (x = 0 at the first restart).
+        let v0 = &mut basis[..n];
+        v0.copy_from_slice(b);
+        if iterations > 0 {
+            gemv_add(n, n, -1.0, s, ld, x, v0);
+        }
+        let beta = norm(v0);
+        residual = beta;
+        if beta <= target * b_norm {
+            break;
+        }
+        v0.iter_mut().for_each(|v| *v /= beta);
+        g.iter_mut().for_each(|v| *v = 0.0);
+        g[0] = beta;
+        let mut k = 0;
+        while k < RESTART && iterations < MAX_ITERATIONS {
+            // w = A M^-1 v_k, orthogonalised against v_0..v_k (modified Gram-Schmidt).
+            let (done, rest) = basis.split_at_mut((k + 1) * n);
+            let w = &mut rest[..n];
+            let z = &mut work[..n];
+            z.copy_from_slice(&done[k * n..(k + 1) * n]);
+            precondition(blocks, factors, pivots, pack, z);
+            w.iter_mut().for_each(|v| *v = 0.0);
+            gemv_add(n, n, 1.0, s, ld, z, w);
+            let h = &mut hessenberg[k * hld..(k + 1) * hld];
+            for i in 0..=k {
+                let vi = &done[i * n..(i + 1) * n];
+                let hik = crate::dense::dot(w, vi);
+                h[i] = hik;
+                for (wv, &vv) in w.iter_mut().zip(vi) {
+                    *wv -= hik * vv;
+                }
+            }
+            let hn = norm(w);
+            h[k + 1] = hn;
+            if hn > 0.0 {
+                w.iter_mut().for_each(|v| *v /= hn);
+            }
+            // Apply the earlier rotations, then a new one that zeroes h[k + 1].
+            for i in 0..k {
+                let (c, sn) = rotations[i];
+                let (a, bb) = (h[i], h[i + 1]);
+                h[i] = c * a + sn * bb;
+                h[i + 1] = -sn * a + c * bb;
+            }
+            let r = h[k].hypot(h[k + 1]);
+            let (c, sn) = if r == 0.0 {
+                (1.0, 0.0)
+            } else {
+                (h[k] / r, h[k + 1] / r)
+            };
+            rotations[k] = (c, sn);
+            h[k] = r;
+            h[k + 1] = 0.0;
+            g[k + 1] = -sn * g[k];
+            g[k] *= c;
+            iterations += 1;
+            k += 1;
+            residual = g[k].abs();
+            if residual <= target * b_norm || hn == 0.0 {
+                break;
+            }
+        }
+        // y = H^-1 g (upper triangular), x += M^-1 V y.
+        for i in (0..k).rev() {
+            let mut acc = g[i];
+            for j in i + 1..k {
+                acc -= hessenberg[j * hld + i] * g[j];
+            }
+            g[i] = acc / hessenberg[i * hld + i];
+        }
+        let z = &mut work[..n];
+        z.iter_mut().for_each(|v| *v = 0.0);
+        for j in 0..k {
+            let (yj, vj) = (g[j], &basis[j * n..(j + 1) * n]);
+            for (zv, &vv) in z.iter_mut().zip(vj) {
+                *zv += yj * vv;
+            }
+        }
+        precondition(blocks, factors, pivots, pack, z);
+        for (xv, &zv) in x.iter_mut().zip(z.iter()) {
+            *xv += zv;
+        }
+        if residual <= target * b_norm {
+            break;
+        }
+        if iterations >= MAX_ITERATIONS {
+            return None;
+        }
+    }
+    Some(SolveStats {
+        iterations,
+        relative_residual: residual / b_norm,
+    })
+}

@@ -136,12 +136,12 @@ fn configuration_time(case: &Case, reps: usize) -> ConfigurationTime {
     let (mut electric, mut total, mut mobility) = (Vec::new(), Vec::new(), Vec::new());
     let (mut electric_cpu, mut total_cpu, mut mobility_cpu) =
         (f64::INFINITY, f64::INFINITY, f64::INFINITY);
+    let response = MaterialResponse {
+        frequency: f,
+        cm: &cm,
+        permittivity_ratio: &ratio,
+    };
     for _ in 0..reps {
-        let response = MaterialResponse {
-            frequency: f,
-            cm: &cm,
-            permittivity_ratio: &ratio,
-        };
         let (t0, c0) = (Instant::now(), cpu());
         model
             .dep_loads(&circles, response, &mut loads)
@@ -155,11 +155,6 @@ fn configuration_time(case: &Case, reps: usize) -> ConfigurationTime {
         total_cpu = total_cpu.min(c2 - c0);
         // The same configuration again, its velocities by the direct mobility solve instead
         // (the loads are evaluated again, so that both totals include them).
-        let response = MaterialResponse {
-            frequency: f,
-            cm: &cm,
-            permittivity_ratio: &ratio,
-        };
         let (t0, c0) = (Instant::now(), cpu());
         model
             .dep_loads(&circles, response, &mut loads)

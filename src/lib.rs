@@ -30,6 +30,7 @@ pub mod fidelity;
 pub mod flow;
 pub mod geometry;
 pub mod grid;
+mod krylov;
 pub mod particles;
 pub mod stats;
 

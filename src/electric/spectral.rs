@@ -22,6 +22,7 @@
 use super::assembly::C64;
 use super::stress::DepLoad;
 use crate::error::{Error, Result};
+use crate::krylov::{norm, Gmres};
 use crate::stats::SolveStats;
 use nalgebra::Vector2;
 use std::f64::consts::PI;
@@ -665,14 +666,6 @@ fn lu_solve(a: &[C64], n: usize, piv: &[usize], b: &mut [C64]) {
     }
 }
 
-fn dot(a: &[C64], b: &[C64]) -> C64 {
-    a.iter().zip(b).fold(ZERO, |s, (x, y)| s + x.conj() * y)
-}
-
-fn norm(a: &[C64]) -> f64 {
-    a.iter().map(|v| v.norm_sqr()).sum::<f64>().sqrt()
-}
-
 /// The spectral solver of the electric problem for circles in the electrode box or in an
 /// unbounded fluid: exact for circles up to the truncation of the multipole series
 /// (docs/spectral-electric.md).
@@ -714,12 +707,10 @@ pub struct SpectralElectric {
     pivots: Vec<usize>,
     blocks: Vec<C64>,
     block_pivots: Vec<usize>,
-    /// GMRES workspace: basis (RESTART + 1 vectors), Hessenberg, rotations, temporaries.
-    basis: Vec<C64>,
-    hessenberg: Vec<C64>,
-    givens: Vec<(f64, C64)>,
-    g: Vec<C64>,
-    work: [Vec<C64>; 2],
+    /// GMRES workspace (sized for the iterative case only).
+    gmres: Gmres<C64>,
+    /// The operator applied to the direct solution (its residual).
+    work: Vec<C64>,
     c_tmp: Vec<C64>,
     d_tmp: Vec<C64>,
     /// Potential constant `C` of eq. S1.
@@ -869,15 +860,8 @@ impl SpectralElectric {
             } else {
                 Vec::new()
             },
-            basis: if iterative {
-                vec![ZERO; (RESTART + 1) * n_max]
-            } else {
-                Vec::new()
-            },
-            hessenberg: vec![ZERO; (RESTART + 1) * RESTART],
-            givens: vec![(0.0, ZERO); RESTART],
-            g: vec![ZERO; RESTART + 1],
-            work: std::array::from_fn(|_| vec![ZERO; n_max]),
+            gmres: Gmres::new(RESTART, if iterative { n_max } else { 0 }),
+            work: vec![ZERO; n_max],
             c_tmp: vec![ZERO; np * inc_stride],
             d_tmp: vec![ZERO; np * inc_stride],
             constant: ZERO,
@@ -1173,7 +1157,7 @@ impl SpectralElectric {
         // Residual of the solution (one operator application).
         self.sys.apply(
             &self.x[..n],
-            &mut self.work[0][..n],
+            &mut self.work[..n],
             &mut self.c_tmp,
             &mut self.d_tmp,
             &mut self.u_a,
@@ -1181,7 +1165,7 @@ impl SpectralElectric {
         );
         let mut r = 0.0;
         for i in 0..n {
-            r += (self.rhs[i] - self.work[0][i]).norm_sqr();
+            r += (self.rhs[i] - self.work[i]).norm_sqr();
         }
         let b = norm(&self.rhs[..n]);
         Ok(SolveStats {
@@ -1221,130 +1205,22 @@ impl SpectralElectric {
             lu_factor(blk, m2, &mut self.block_pivots[o..o + m2])?;
             boff += m2 * m2;
         }
-        let bnorm = norm(&self.rhs[..n]);
-        for v in &mut self.x[..n] {
-            *v = ZERO;
-        }
-        if bnorm == 0.0 {
-            return Ok(SolveStats::default());
-        }
-        let mut iterations = 0;
-        let mut resid;
-        let [w, z] = &mut self.work;
-        // r = b - L x = b (x = 0).
-        self.basis[..n].copy_from_slice(&self.rhs[..n]);
-        let mut beta = bnorm;
-        loop {
-            for v in &mut self.basis[..n] {
-                *v /= beta;
-            }
-            for v in self.g.iter_mut() {
-                *v = ZERO;
-            }
-            self.g[0] = C64::new(beta, 0.0);
-            let mut steps = 0;
-            for i in 0..RESTART {
-                // w = L P^-1 v_i
-                z[..n].copy_from_slice(&self.basis[i * n..(i + 1) * n]);
-                Self::precondition(&self.sys, &self.blocks, &self.block_pivots, &mut z[..n]);
-                self.sys.apply(
-                    &z[..n],
-                    &mut w[..n],
-                    &mut self.c_tmp,
-                    &mut self.d_tmp,
-                    &mut self.u_a,
-                    &mut self.u_b,
-                );
-                for l in 0..=i {
-                    let v = &self.basis[l * n..(l + 1) * n];
-                    let h = dot(v, &w[..n]);
-                    self.hessenberg[l * RESTART + i] = h;
-                    for (wi, vi) in w[..n].iter_mut().zip(v) {
-                        *wi -= h * vi;
-                    }
-                }
-                let hn = norm(&w[..n]);
-                self.hessenberg[(i + 1) * RESTART + i] = C64::new(hn, 0.0);
-                if hn > 0.0 {
-                    let next = &mut self.basis[(i + 1) * n..(i + 2) * n];
-                    for (b, wi) in next.iter_mut().zip(&w[..n]) {
-                        *b = wi / hn;
-                    }
-                }
-                // Previous rotations, then a new one zeroing H[i+1, i].
-                for l in 0..i {
-                    let (c, s) = self.givens[l];
-                    let (h0, h1) = (
-                        self.hessenberg[l * RESTART + i],
-                        self.hessenberg[(l + 1) * RESTART + i],
-                    );
-                    self.hessenberg[l * RESTART + i] = c * h0 + s * h1;
-                    self.hessenberg[(l + 1) * RESTART + i] = -s.conj() * h0 + c * h1;
-                }
-                let (h0, h1) = (
-                    self.hessenberg[i * RESTART + i],
-                    self.hessenberg[(i + 1) * RESTART + i],
-                );
-                let r = (h0.norm_sqr() + h1.norm_sqr()).sqrt();
-                let (c, s) = if h0.norm() == 0.0 {
-                    (0.0, ONE)
-                } else {
-                    let c = h0.norm() / r;
-                    (c, (h0 / h0.norm()) * h1.conj() / r)
-                };
-                self.givens[i] = (c, s);
-                self.hessenberg[i * RESTART + i] = c * h0 + s * h1;
-                self.hessenberg[(i + 1) * RESTART + i] = ZERO;
-                let g0 = self.g[i];
-                self.g[i] = c * g0;
-                self.g[i + 1] = -s.conj() * g0;
-                steps = i + 1;
-                iterations += 1;
-                resid = self.g[i + 1].norm();
-                if resid <= tol * bnorm || hn == 0.0 || iterations >= MAX_ITERATIONS {
-                    break;
-                }
-            }
-            // y = H^-1 g, x += P^-1 (V y)
-            for i in (0..steps).rev() {
-                let mut s = self.g[i];
-                for l in i + 1..steps {
-                    s -= self.hessenberg[i * RESTART + l] * self.g[l];
-                }
-                self.g[i] = s / self.hessenberg[i * RESTART + i];
-            }
-            for v in &mut z[..n] {
-                *v = ZERO;
-            }
-            for l in 0..steps {
-                let y = self.g[l];
-                for (zi, vi) in z[..n].iter_mut().zip(&self.basis[l * n..(l + 1) * n]) {
-                    *zi += y * vi;
-                }
-            }
-            Self::precondition(&self.sys, &self.blocks, &self.block_pivots, &mut z[..n]);
-            for (xi, zi) in self.x[..n].iter_mut().zip(&z[..n]) {
-                *xi += zi;
-            }
-            // True residual.
-            self.sys.apply(
-                &self.x[..n],
-                &mut w[..n],
-                &mut self.c_tmp,
-                &mut self.d_tmp,
-                &mut self.u_a,
-                &mut self.u_b,
-            );
-            for ((r, b), wi) in self.basis[..n].iter_mut().zip(&self.rhs[..n]).zip(&w[..n]) {
-                *r = b - wi;
-            }
-            beta = norm(&self.basis[..n]);
-            resid = beta;
-            if beta <= tol * bnorm || iterations >= MAX_ITERATIONS {
-                break;
-            }
-        }
-        let rel = resid / bnorm;
+        let (sys, blocks, pivots) = (&self.sys, &self.blocks, &self.block_pivots);
+        let (c_tmp, d_tmp, u_a, u_b) = (
+            &mut self.c_tmp,
+            &mut self.d_tmp,
+            &mut self.u_a,
+            &mut self.u_b,
+        );
+        let stats = self.gmres.solve(
+            &self.rhs[..n],
+            &mut self.x[..n],
+            tol,
+            MAX_ITERATIONS,
+            |v, out| sys.apply(v, out, c_tmp, d_tmp, u_a, u_b),
+            |v| Self::precondition(sys, blocks, pivots, v),
+        );
+        let (iterations, rel) = (stats.iterations, stats.relative_residual);
         if rel > tol {
             return Err(Error::Solver(format!(
                 "spectral electric: GMRES reached a relative residual of {rel:.2e} after {iterations} iterations (target {tol:.1e})"

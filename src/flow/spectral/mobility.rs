@@ -20,12 +20,13 @@
 use super::dense::{gemv_add, lu_factor, lu_solve};
 use super::SpectralStokes;
 use crate::error::{Error, Result};
+use crate::krylov::Gmres;
 use crate::stats::SolveStats;
 use nalgebra::Vector2;
 use std::f64::consts::PI;
 
 /// GMRES restart length (the Krylov vectors kept).
-pub(super) const RESTART: usize = 60;
+const RESTART: usize = 60;
 /// GMRES iteration cap over all restarts.
 const MAX_ITERATIONS: usize = 600;
 /// The GMRES stopping residual relative to the tolerance of R: the velocities then carry an
@@ -35,7 +36,7 @@ const RESIDUAL_PER_TOLERANCE: f64 = 1e-3;
 /// `BLOCK_CAP * max_low`: a configuration with a larger near cluster is solved by the dense LU of
 /// `S_JJ` instead (the clusters of the 64-disc benchmark layouts stay far below it, and so does a 4 x 4
 /// lattice at gap 0.6a, one cluster; a 5 x 5 one exceeds it).
-pub(super) const BLOCK_CAP: usize = 640;
+const BLOCK_CAP: usize = 640;
 
 /// The workspaces of the mobility solve, allocated with the solver.
 #[derive(Debug)]
@@ -50,13 +51,10 @@ pub(super) struct MobilityWork {
     blocks: Vec<(usize, usize, usize)>,
     factors: Vec<f64>,
     pivots: Vec<usize>,
-    /// GMRES: the Krylov basis (`RESTART + 1` vectors of `max_low`), the Hessenberg matrix
-    /// (column-major, `RESTART + 1` rows), the Givens rotations and the rotated residual.
-    basis: Vec<f64>,
-    hessenberg: Vec<f64>,
-    rotations: Vec<(f64, f64)>,
-    g: Vec<f64>,
-    work: Vec<f64>,
+    /// The GMRES workspace.
+    gmres: Gmres<f64>,
+    /// The velocity rows `D V` of the read-out equations (3N).
+    rows: Vec<f64>,
 }
 
 impl MobilityWork {
@@ -68,18 +66,10 @@ impl MobilityWork {
             blocks: Vec::with_capacity(discs),
             factors: vec![0.0; BLOCK_CAP.min(max_low) * max_low],
             pivots: vec![0; max_low],
-            basis: vec![0.0; (RESTART + 1) * max_low],
-            hessenberg: vec![0.0; (RESTART + 1) * RESTART],
-            rotations: vec![(0.0, 0.0); RESTART],
-            g: vec![0.0; RESTART + 1],
-            work: vec![0.0; max_low],
+            gmres: Gmres::new(RESTART, max_low),
+            rows: vec![0.0; 3 * discs],
         }
     }
-}
-
-/// Euclidean norm, in a fixed order.
-fn norm(v: &[f64]) -> f64 {
-    crate::dense::dot(v, v).sqrt()
 }
 
 impl SpectralStokes {
@@ -173,7 +163,28 @@ impl SpectralStokes {
                     )));
                 }
             }
-            stats = gmres(first, &self.s, ld, &mut self.pack, mw, target);
+            let MobilityWork {
+                b,
+                solution,
+                blocks,
+                factors,
+                pivots,
+                gmres,
+                ..
+            } = mw;
+            let (s, pack) = (&self.s, &mut self.pack);
+            let solved = gmres.solve(
+                &b[..first],
+                &mut solution[..first],
+                target,
+                MAX_ITERATIONS,
+                |v, out| {
+                    out.iter_mut().for_each(|o| *o = 0.0);
+                    gemv_add(first, first, 1.0, s, ld, v, out);
+                },
+                |v| precondition(blocks, factors, pivots, pack, v),
+            );
+            stats = (solved.relative_residual <= target).then_some(solved);
         }
         let stats = match stats {
             Some(stats) => stats,
@@ -209,7 +220,7 @@ impl SpectralStokes {
             }
         };
         // D V = S_IJ x_J + S_II x_I.
-        let rows = &mut mw.work[..3 * nd];
+        let rows = &mut mw.rows[..3 * nd];
         rows.iter_mut().for_each(|v| *v = 0.0);
         for c in 0..first {
             let xc = mw.solution[c];
@@ -261,135 +272,4 @@ fn precondition(
             pack,
         );
     }
-}
-
-/// Restarted GMRES, right-preconditioned, for `S_JJ x = b` (`S_JJ` the leading `n x n` block of
-/// `s`, leading dimension `ld`; `b` and the solution in `mw`), from `x = 0`, to a residual
-/// `target |b|`. Deterministic: a fixed order of every operation. `None` when it has not
-/// converged after [`MAX_ITERATIONS`].
-fn gmres(
-    n: usize,
-    s: &[f64],
-    ld: usize,
-    pack: &mut [f64],
-    mw: &mut MobilityWork,
-    target: f64,
-) -> Option<SolveStats> {
-    let MobilityWork {
-        b,
-        solution,
-        blocks,
-        factors,
-        pivots,
-        basis,
-        hessenberg,
-        rotations,
-        g,
-        work,
-        ..
-    } = mw;
-    let (b, x) = (&b[..n], &mut solution[..n]);
-    x.iter_mut().for_each(|v| *v = 0.0);
-    let b_norm = norm(b);
-    if b_norm == 0.0 {
-        return Some(SolveStats::default());
-    }
-    let hld = RESTART + 1;
-    let mut iterations = 0;
-    let mut residual;
-    loop {
-        // r = b - A x (x = 0 at the first restart).
-        let v0 = &mut basis[..n];
-        v0.copy_from_slice(b);
-        if iterations > 0 {
-            gemv_add(n, n, -1.0, s, ld, x, v0);
-        }
-        let beta = norm(v0);
-        residual = beta;
-        if beta <= target * b_norm {
-            break;
-        }
-        v0.iter_mut().for_each(|v| *v /= beta);
-        g.iter_mut().for_each(|v| *v = 0.0);
-        g[0] = beta;
-        let mut k = 0;
-        while k < RESTART && iterations < MAX_ITERATIONS {
-            // w = A M^-1 v_k, orthogonalised against v_0..v_k (modified Gram-Schmidt).
-            let (done, rest) = basis.split_at_mut((k + 1) * n);
-            let w = &mut rest[..n];
-            let z = &mut work[..n];
-            z.copy_from_slice(&done[k * n..(k + 1) * n]);
-            precondition(blocks, factors, pivots, pack, z);
-            w.iter_mut().for_each(|v| *v = 0.0);
-            gemv_add(n, n, 1.0, s, ld, z, w);
-            let h = &mut hessenberg[k * hld..(k + 1) * hld];
-            for i in 0..=k {
-                let vi = &done[i * n..(i + 1) * n];
-                let hik = crate::dense::dot(w, vi);
-                h[i] = hik;
-                for (wv, &vv) in w.iter_mut().zip(vi) {
-                    *wv -= hik * vv;
-                }
-            }
-            let hn = norm(w);
-            h[k + 1] = hn;
-            if hn > 0.0 {
-                w.iter_mut().for_each(|v| *v /= hn);
-            }
-            // Apply the earlier rotations, then a new one that zeroes h[k + 1].
-            for i in 0..k {
-                let (c, sn) = rotations[i];
-                let (a, bb) = (h[i], h[i + 1]);
-                h[i] = c * a + sn * bb;
-                h[i + 1] = -sn * a + c * bb;
-            }
-            let r = h[k].hypot(h[k + 1]);
-            let (c, sn) = if r == 0.0 {
-                (1.0, 0.0)
-            } else {
-                (h[k] / r, h[k + 1] / r)
-            };
-            rotations[k] = (c, sn);
-            h[k] = r;
-            h[k + 1] = 0.0;
-            g[k + 1] = -sn * g[k];
-            g[k] *= c;
-            iterations += 1;
-            k += 1;
-            residual = g[k].abs();
-            if residual <= target * b_norm || hn == 0.0 {
-                break;
-            }
-        }
-        // y = H^-1 g (upper triangular), x += M^-1 V y.
-        for i in (0..k).rev() {
-            let mut acc = g[i];
-            for j in i + 1..k {
-                acc -= hessenberg[j * hld + i] * g[j];
-            }
-            g[i] = acc / hessenberg[i * hld + i];
-        }
-        let z = &mut work[..n];
-        z.iter_mut().for_each(|v| *v = 0.0);
-        for j in 0..k {
-            let (yj, vj) = (g[j], &basis[j * n..(j + 1) * n]);
-            for (zv, &vv) in z.iter_mut().zip(vj) {
-                *zv += yj * vv;
-            }
-        }
-        precondition(blocks, factors, pivots, pack, z);
-        for (xv, &zv) in x.iter_mut().zip(z.iter()) {
-            *xv += zv;
-        }
-        if residual <= target * b_norm {
-            break;
-        }
-        if iterations >= MAX_ITERATIONS {
-            return None;
-        }
-    }
-    Some(SolveStats {
-        iterations,
-        relative_residual: residual / b_norm,
-    })
 }

@@ -1,7 +1,9 @@
 """The spectral fidelity through both FMUs (tests/fmu/cases/spectral_pair.toml, no grid keys):
 FMI 2 = FMI 3 = C ABI bit for bit over steps with a frequency switch, FMU state get/set and
 serialization into a fresh instance reproduce the run bit for bit, instances in parallel threads
-agree with serial runs, and the pair turns as the physics says (unlike at 100 kHz)."""
+agree with serial runs, the pair turns as the physics says (unlike at 100 kHz), and a run into
+contact (the direct mobility solve, then the resistance path) agrees across FMUs, the C ABI and a
+serialized state."""
 
 import concurrent.futures
 
@@ -35,7 +37,7 @@ def test_fmi2_fmi3_and_the_c_abi_agree_bit_for_bit():
     for i in range(4):  # the same communication points as the FMUs
         if i == 2:
             sim.set_field(sim.field()[0], 1e7)
-        sim.advance_to((i + 1) * H)
+        sim.advance_to(i * H + H)
     reference = sim.outputs()
     sim.free()
     assert np.all(np.isfinite(o2))
@@ -92,3 +94,43 @@ def test_instances_in_parallel_threads_agree_with_serial_runs(version):
     for s, p in zip(serial, parallel):
         assert same_bits(s, p)
     assert not np.array_equal(serial[0], serial[-1])
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_into_contact_the_fmus_and_the_c_abi_agree_and_a_state_restores(version):
+    """Over 0.15 s the pair comes into contact (from about 0.08 s): the stepper's direct mobility
+    solve (solver.mobility = "auto") gives way to the resistance path of the implicit contact
+    step. Both FMUs and the C ABI agree bit for bit across that switch and a frequency switch, and
+    a state serialized in contact continues bit-identically in a fresh instance."""
+    steps, switch_at, saved_at = 30, 20, 18
+    reference = run(version, steps=steps, switch_at=switch_at)
+    sim = CSim(case_text("spectral"))
+    for i in range(steps):
+        if i == switch_at:
+            sim.set_field(sim.field()[0], 1e7)
+        # The FMU's step ends at t + h as the importer passes them, i H + H, which can differ
+        # from (i + 1) H by a unit in the last place (i = 5, 6, 9, ...): a different end time moves
+        # the last internal step, and the runs then differ by about 1e-9.
+        sim.advance_to(i * H + H)
+    assert same_bits(reference, sim.outputs())
+    sim.free()
+    u = Instance(fmu_path("spectral", version))
+    u.initialize()
+    for i in range(saved_at):
+        u.do_step(i * H, H)
+    assert u.get("diagnostics.active_contacts") > 0, "the pair is in contact when saved"
+    state = u.get_state()
+    blob = u.serialize(state)
+    u.free_state(state)
+    u.free()
+    fresh = Instance(fmu_path("spectral", version))
+    fresh.initialize()
+    restored = fresh.deserialize(blob)
+    fresh.set_state(restored)
+    for i in range(saved_at, steps):
+        if i == switch_at:
+            fresh.set("field.frequency", 1e7)
+        fresh.do_step(i * H, H)
+    assert same_bits(fresh.outputs(), reference)
+    fresh.free_state(restored)
+    fresh.free()

@@ -33,9 +33,9 @@ const MAX_ITERATIONS: usize = 600;
 /// iteration error about this factor below the truncation error (measured in the tests).
 const RESIDUAL_PER_TOLERANCE: f64 = 1e-3;
 /// The largest diagonal block of the preconditioner (unknowns), which bounds its storage by
-/// `BLOCK_CAP * max_low`: a configuration with a larger near cluster is solved by the dense LU of
-/// `S_JJ` instead (the clusters of the 64-disc benchmark layouts stay far below it, and so does a 4 x 4
-/// lattice at gap 0.6a, one cluster; a 5 x 5 one exceeds it).
+/// `BLOCK_CAP * max_low`: a configuration with a larger near cluster is solved by the dense LU
+/// of `S_JJ` instead (the clusters of the 64-disc benchmark layouts stay far below it, and so
+/// does a 4 x 4 lattice at gap 0.6a, one cluster; a 5 x 5 one exceeds it).
 const BLOCK_CAP: usize = 640;
 
 /// The workspaces of the mobility solve, allocated with the solver.

@@ -134,6 +134,17 @@ pub enum Fidelity {
     Spectral,
 }
 
+impl Fidelity {
+    /// The name as case files spell it (`[model] fidelity`).
+    pub fn name(&self) -> &'static str {
+        match self {
+            Fidelity::Dns => "dns",
+            Fidelity::Dipole => "dipole",
+            Fidelity::Spectral => "spectral",
+        }
+    }
+}
+
 /// Most particles of a `dipole_interactions = "box"` case (its coupling workspaces are fixed).
 pub const MAX_BOX_INTERACTION_PARTICLES: usize = 16;
 
@@ -766,11 +777,7 @@ impl Case {
                     "\"direct\" is not accepted with fidelity = \"{}\": only \"spectral\" \
                      has a solve for the velocities that does not form the resistance matrix \
                      (use \"resistance\" or \"auto\")",
-                    match config.model.fidelity {
-                        Fidelity::Dns => "dns",
-                        Fidelity::Dipole => "dipole",
-                        Fidelity::Spectral => "spectral",
-                    }
+                    config.model.fidelity.name()
                 ),
             ));
         }

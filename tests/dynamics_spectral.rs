@@ -123,11 +123,13 @@ fn save_restore_and_clone_continue_bit_identically() {
 /// `[solver] mobility = "direct"` (the default for `"spectral"`) against the resistance path
 /// with the matrix computed at every evaluation: the velocities differ by the mobility solve's
 /// GMRES residual (1e-9) and by the symmetrisation of R (its defect, 7e-9 for the default pair),
-/// so the trajectories agree to about 1e-9 a. Measured: 2.8e-9 a for the default case over
-/// 0.5 s (in contact from about 0.08 s, where both paths factorise the same matrix) and 1.2e-8 a
+/// so the trajectories agree to about 1e-9 a. Measured: 3.3e-9 a for the default case over
+/// 0.5 s (in contact from about 0.08 s, where both paths factorise the same matrix) and 3.2e-8 a
 /// for a like pair that comes into contact at once; the time to 85 degrees (before contact)
-/// agrees to 7.1e-10 relative. The bounds are about 10 times those; the step's own error is
-/// 5e-4 a (`default_resistance_reuse_is_within_the_time_step_error`, halving the step).
+/// agrees to 4.6e-10 relative. The like pair's figure moved between 8e-9 and 3.2e-8 with changes
+/// of summation order alone (the step control in contact amplifies rounding), so its bound is 3
+/// times the largest seen, the others about 10 times; the step's own error is 5e-4 a
+/// (`default_resistance_reuse_is_within_the_time_step_error`, halving the step).
 #[test]
 fn the_direct_mobility_solve_gives_the_trajectory_of_the_resistance_path() {
     const TIMES: [f64; 5] = [0.05, 0.1, 0.15, 0.25, 0.5];

@@ -509,7 +509,7 @@ fn many_disc_layouts_meet_the_tolerance() {
 /// the 4x4 lattice (one near cluster of 16 discs), 16 random discs (many clusters, far pairs, 11
 /// iterations), discs near a wall and a corner (the wall and corner box levels), a circular
 /// container, and a 5x5 lattice whose one cluster is larger than the preconditioner's blocks,
-/// solved by the dense LU of S_JJ instead (measured 5.7e-15).
+/// solved by the dense LU of S_JJ instead (measured 4.2e-15).
 #[test]
 fn the_mobility_solve_inverts_the_resistance() {
     let s45 = 0.5f64.sqrt();

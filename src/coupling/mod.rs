@@ -34,8 +34,8 @@
 //! (backward Euler with `K = -dF_c/dx`, the normal contact stiffness, positive semi-definite, so
 //! `R + dtau K` is SPD). Without an active contact `K = 0` and the step is plain AB2,
 //! `dx = dtau w`, one load evaluation per step; it needs no `R`, so a direct mobility solve
-//! (`v = R^-1 F_e` without the matrix) serves it. The contact term is first-order accurate, which only affects how a pair
-//! settles on its contact gap; it removes the stability limit `dtau < ~1/(k_c R^-1)` that an
+//! (`v = R^-1 F_e` without the matrix) serves it. The contact term is first-order accurate,
+//! which only affects how a pair settles on its contact gap; it removes the stability limit `dtau < ~1/(k_c R^-1)` that an
 //! explicit treatment of a contact would impose for as long as two particles touch. The first step
 //! and the first step after a change of frequency (which changes `F_e`) have no valid history and
 //! use `w = v_n` (IMEX Euler) with half the admissible step.

@@ -27,6 +27,23 @@ def run(version, steps=4, switch_at=2, frequency=1e7, name="acdep"):
     return out
 
 
+def continue_in_a_fresh_instance(version, blob, start, steps, switch_at, frequency=1e7):
+    """A serialized FMU state restored into a fresh instance, which then takes steps `start` to
+    `steps` of `run` (the frequency switched before step `switch_at`); its outputs."""
+    fresh = Instance(fmu_path("spectral", version))
+    fresh.initialize()
+    restored = fresh.deserialize(blob)
+    fresh.set_state(restored)
+    for i in range(start, steps):
+        if i == switch_at:
+            fresh.set("field.frequency", frequency)
+        fresh.do_step(i * H, H)
+    out = fresh.outputs()
+    fresh.free_state(restored)
+    fresh.free()
+    return out
+
+
 def same_bits(a, b):
     return np.array_equal(np.asarray(a).view(np.uint64), np.asarray(b).view(np.uint64))
 
@@ -71,16 +88,7 @@ def test_state_get_set_and_serialization_reproduce_the_run(version):
     assert same_bits(u.outputs(), reference)
     u.free_state(state)
     u.free()
-    fresh = Instance(fmu_path("spectral", version))
-    fresh.initialize()
-    restored = fresh.deserialize(blob)
-    fresh.set_state(restored)
-    fresh.set("field.frequency", 1e7)
-    fresh.do_step(2 * H, H)
-    fresh.do_step(3 * H, H)
-    assert same_bits(fresh.outputs(), reference)
-    fresh.free_state(restored)
-    fresh.free()
+    assert same_bits(continue_in_a_fresh_instance(version, blob, 2, 4, 2), reference)
 
 
 @pytest.mark.parametrize("version", [2, 3])
@@ -123,14 +131,4 @@ def test_into_contact_the_fmus_and_the_c_abi_agree_and_a_state_restores(version)
     blob = u.serialize(state)
     u.free_state(state)
     u.free()
-    fresh = Instance(fmu_path("spectral", version))
-    fresh.initialize()
-    restored = fresh.deserialize(blob)
-    fresh.set_state(restored)
-    for i in range(saved_at, steps):
-        if i == switch_at:
-            fresh.set("field.frequency", 1e7)
-        fresh.do_step(i * H, H)
-    assert same_bits(fresh.outputs(), reference)
-    fresh.free_state(restored)
-    fresh.free()
+    assert same_bits(continue_in_a_fresh_instance(version, blob, saved_at, steps, switch_at), reference)

@@ -105,7 +105,6 @@ impl SpectralStokes {
             )));
         }
         self.assemble(centers, |_| {})?;
-        self.solved_for_field = false;
         let (nl, ld) = (self.n_low, self.max_low);
         let first = nl - 3 * nd;
         // x_I from the loads (eq. F3).
@@ -219,23 +218,20 @@ impl SpectralStokes {
                 }
             }
         };
-        // D V = S_IJ x_J + S_II x_I.
+        // D V = S_IJ x_J + S_II x_I: the read-out rows (from `first` on) of S times the whole
+        // solution.
         let rows = &mut mw.rows[..3 * nd];
         rows.iter_mut().for_each(|v| *v = 0.0);
-        for c in 0..first {
-            let xc = mw.solution[c];
-            let col = &self.s[c * ld + first..c * ld + nl];
-            for (r, a) in rows.iter_mut().zip(col) {
-                *r += a * xc;
-            }
-        }
-        for c in 0..3 * nd {
-            let xc = mw.x_readout[c];
-            let col = &self.s[(first + c) * ld + first..(first + c) * ld + nl];
-            for (r, a) in rows.iter_mut().zip(col) {
-                *r += a * xc;
-            }
-        }
+        gemv_add(3 * nd, first, 1.0, &self.s[first..], ld, &mw.solution, rows);
+        gemv_add(
+            3 * nd,
+            3 * nd,
+            1.0,
+            &self.s[first * ld + first..],
+            ld,
+            &mw.x_readout,
+            rows,
+        );
         for i in 0..nd {
             velocities[3 * i] = rows[3 * i];
             velocities[3 * i + 1] = rows[3 * i + 1];
